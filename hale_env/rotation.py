@@ -1,0 +1,187 @@
+"""Rotations and frames, exactly as ../paper/SPEC.md section 1.
+
+This module owns every rotation in the project: nothing else builds one by hand.
+
+Conventions
+-----------
+* ``C_x_y`` maps coordinates from frame x to frame y: ``v_y = C_x_y @ v_x``.
+* The elementary rotations R1, R2, R3 are *passive* (frame) rotations.
+* "Rotation order 3-1-3 with angles a1, a2, a3" means ``R3(a3) @ R1(a2) @ R3(a1)``.
+
+Frames: i (geocentric inertial, RA/Dec), e (Earth-fixed), n (East-North-Up),
+b (body: right, forward, up), s (star sensor), a (stellar azimuth).
+
+Every function accepts scalars or arrays of angles and returns ``(..., 3, 3)`` matrices
+(or ``(..., 3)`` vectors), so Monte Carlo code can work on whole batches.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+HALF_PI = 0.5 * np.pi
+
+
+def _elementary(axis: int, angle) -> np.ndarray:
+    a = np.asarray(angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    R = np.zeros(a.shape + (3, 3))
+    i, j = [(1, 2), (2, 0), (0, 1)][axis]
+    R[..., axis, axis] = 1.0
+    R[..., i, i] = c
+    R[..., j, j] = c
+    R[..., i, j] = s
+    R[..., j, i] = -s
+    return R
+
+
+def R1(angle) -> np.ndarray:
+    """Passive rotation about axis 1: ``[[1,0,0],[0,c,s],[0,-s,c]]``."""
+    return _elementary(0, angle)
+
+
+def R2(angle) -> np.ndarray:
+    """Passive rotation about axis 2: ``[[c,0,-s],[0,1,0],[s,0,c]]``."""
+    return _elementary(1, angle)
+
+
+def R3(angle) -> np.ndarray:
+    """Passive rotation about axis 3: ``[[c,s,0],[-s,c,0],[0,0,1]]``."""
+    return _elementary(2, angle)
+
+
+def transpose(C: np.ndarray) -> np.ndarray:
+    """The inverse of a (batch of) rotation matrices: ``C_y_x = transpose(C_x_y)``."""
+    return np.swapaxes(np.asarray(C), -1, -2)
+
+
+def unit_from_lonlat(lon, lat) -> np.ndarray:
+    """``[cos lat cos lon, cos lat sin lon, sin lat]``: the direction of (lon, lat), or (RA, Dec)."""
+    lon = np.asarray(lon, dtype=float)
+    lat = np.asarray(lat, dtype=float)
+    cl = np.cos(lat)
+    return np.stack([cl * np.cos(lon), cl * np.sin(lon), np.sin(lat)], axis=-1)
+
+
+def lonlat_from_unit(u) -> tuple[np.ndarray, np.ndarray]:
+    """(lon in (-pi, pi], lat in [-pi/2, pi/2]) of a direction; the inverse of unit_from_lonlat."""
+    u = np.asarray(u, dtype=float)
+    lon = np.arctan2(u[..., 1], u[..., 0])
+    lat = np.arctan2(u[..., 2], np.hypot(u[..., 0], u[..., 1]))
+    return lon, lat
+
+
+# --- absolute attitude (3-1-3): C_i_b = R3(gamma) R1(90 deg - delta) R3(90 deg + alpha) ----------
+
+
+def C_i_b_from_absolute(alpha, delta, gamma) -> np.ndarray:
+    """C_i^b from the absolute attitude: (alpha, delta) the RA/Dec of Z_b, gamma the roll about Z_b."""
+    return R3(gamma) @ R1(HALF_PI - np.asarray(delta, float)) @ R3(HALF_PI + np.asarray(alpha, float))
+
+
+def absolute_from_C_i_b(C_i_b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(alpha, delta, gamma) of C_i^b. Row 3 is Z_b in i; gamma = atan2(C[0,2], C[1,2])."""
+    C = np.asarray(C_i_b, dtype=float)
+    alpha = np.arctan2(C[..., 2, 1], C[..., 2, 0])
+    delta = np.arcsin(np.clip(C[..., 2, 2], -1.0, 1.0))
+    gamma = np.arctan2(C[..., 0, 2], C[..., 1, 2])
+    return alpha, delta, gamma
+
+
+# --- Earth rotation and the local level ---------------------------------------------------------
+
+
+def C_i_e(A) -> np.ndarray:
+    """C_i^e = R3(A), A the Greenwich (apparent) hour angle of Aries."""
+    return R3(A)
+
+
+def C_e_n(lat, lon) -> np.ndarray:
+    """C_e^n = R1(90 deg - lat) R3(90 deg + lon): Earth-fixed to East-North-Up at (lat, lon)."""
+    return R1(HALF_PI - np.asarray(lat, float)) @ R3(HALF_PI + np.asarray(lon, float))
+
+
+def C_n_e(lat, lon) -> np.ndarray:
+    """C_n^e = R3(-(90 deg + lon)) R1(-(90 deg - lat)) (1-3 order); column 3 is Up in e."""
+    return transpose(C_e_n(lat, lon))
+
+
+def lat_lon_from_C_n_e(C_n_e_) -> tuple[np.ndarray, np.ndarray]:
+    """(lat, lon) of the local-level matrix, from its Up column."""
+    C = np.asarray(C_n_e_, dtype=float)
+    lon, lat = lonlat_from_unit(C[..., :, 2])
+    return lat, lon
+
+
+# --- relative attitude (3-1-2): C_n_b = R2(phi_r) R1(theta) R3(-psi) ----------------------------
+
+
+def C_n_b_from_euler(psi, theta, phi_r) -> np.ndarray:
+    """C_n^b from heading psi (from North, positive East), pitch theta (nose up), roll phi_r
+    (right wing down positive)."""
+    return R2(phi_r) @ R1(theta) @ R3(-np.asarray(psi, float))
+
+
+def euler_from_C_n_b(C_n_b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(psi in [0, 2 pi), theta, phi_r) of C_n^b; the inverse of C_n_b_from_euler."""
+    C = np.asarray(C_n_b, dtype=float)
+    theta = np.arcsin(np.clip(C[..., 1, 2], -1.0, 1.0))
+    phi_r = np.arctan2(-C[..., 0, 2], C[..., 2, 2])
+    psi = np.mod(np.arctan2(C[..., 1, 0], C[..., 1, 1]), 2.0 * np.pi)
+    return psi, theta, phi_r
+
+
+def C_n_b_from_absolute(C_i_b, A, lat, lon) -> np.ndarray:
+    """The relative attitude from the absolute one: C_n^b = C_i^b C_e^i C_n^e."""
+    return np.asarray(C_i_b) @ transpose(C_i_e(A)) @ C_n_e(lat, lon)
+
+
+def C_i_b_from_relative(C_n_b, A, lat, lon) -> np.ndarray:
+    """The absolute attitude from the relative one: C_i^b = C_n^b C_e^n C_i^e."""
+    return np.asarray(C_n_b) @ C_e_n(lat, lon) @ C_i_e(A)
+
+
+# --- small-angle algebra -----------------------------------------------------------------------
+
+
+def skew(v) -> np.ndarray:
+    """The cross-product matrix [v x]: ``skew(a) @ b == cross(a, b)``."""
+    v = np.asarray(v, dtype=float)
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
+    S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
+    S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
+    return S
+
+
+def rotation_angle(C_a, C_b) -> np.ndarray:
+    """The angle of the rotation that takes C_a to C_b (radians, in [0, pi])."""
+    D = np.asarray(C_b) @ transpose(C_a)
+    tr = np.trace(D, axis1=-2, axis2=-1)
+    # atan2 form: accurate for the sub-arcsecond angles this project measures
+    S = D - transpose(D)
+    s = 0.5 * np.sqrt(S[..., 0, 1] ** 2 + S[..., 0, 2] ** 2 + S[..., 1, 2] ** 2)
+    return np.arctan2(s, 0.5 * (tr - 1.0))
+
+
+def orthonormalize(C) -> np.ndarray:
+    """The nearest rotation matrix (polar decomposition by SVD)."""
+    U, _, Vt = np.linalg.svd(np.asarray(C, dtype=float))
+    d = np.sign(np.linalg.det(U @ Vt))
+    U = U.copy()
+    U[..., :, 2] *= d[..., None]
+    return U @ Vt
+
+
+def wrap_pi(angle) -> np.ndarray:
+    """An angle, or an angle difference, wrapped to (-pi, pi]."""
+    a = np.asarray(angle, dtype=float)
+    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
+
+
+__all__ = [
+    "R1", "R2", "R3", "transpose", "unit_from_lonlat", "lonlat_from_unit",
+    "C_i_b_from_absolute", "absolute_from_C_i_b", "C_i_e", "C_e_n", "C_n_e", "lat_lon_from_C_n_e",
+    "C_n_b_from_euler", "euler_from_C_n_b", "C_n_b_from_absolute", "C_i_b_from_relative",
+    "skew", "rotation_angle", "orthonormalize", "wrap_pi",
+]

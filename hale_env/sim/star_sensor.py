@@ -1,0 +1,282 @@
+"""The three strapdown star sensors (paper Secs. 3.1-3.2; SPEC sections 6, 7 step 1, A17, A21).
+
+Each sensor has a square field of view about its boresight Z_s, a limiting magnitude (a hard
+cut on Hipparcos Hp) and a measurement noise. A star is seen when its *apparent* (refracted)
+direction falls inside the field: the real catalogue direction u_r is raised toward the zenith by
+the refraction angle (eq. 9 solved by Newton), and the field test is made on the result. The
+output is a list of matched pairs: the catalogue direction u_r in frame i and the measured
+apparent direction v_a in frame b (star identification is taken as solved, as in the paper).
+
+Installation (SPEC 6, reading R1): alpha_s is the angle of a boresight from +Z_b, the azimuth is
+measured about Z_b from +Y_b toward +X_b, and ``C_b_s = R1(-alpha_s) R3(-az)`` so Z_s is the
+boresight and X_s is horizontal in b.
+
+* triangular (Scheme 2): three boresights at alpha_s, azimuths az0, az0 + 120, az0 + 240 deg;
+* coplanar (Scheme 1): sensor I on +Z_b, sensors II and III at alpha_s to the right and left
+  (azimuths +90 and -90 deg, in the X_b-Z_b plane).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal, Sequence
+
+import numpy as np
+from numba import njit
+from pydantic import Field, field_validator
+
+from ..atmosphere import apparent_from_real_kernel, refraction_coefficients, refraction_kernel
+from ..config import StrictModel
+from ..rotation import R1, R3
+from ..sky.catalog import StarCatalog, StarIndex, build_index, load_catalog, query_cone
+from ..units import ARCSEC, DEG
+
+N_SENSORS = 3
+SENSOR_NAMES = ("I", "II", "III")
+# Stars whose real zenith distance exceeds this are not refracted into view: the tan law fails
+# near the horizon and the line of sight grazes the lower atmosphere.
+MAX_REAL_ZENITH = 89.0 * DEG
+
+
+def _three(value, name: str) -> tuple[float, float, float]:
+    if isinstance(value, (int, float)):
+        return (float(value),) * N_SENSORS
+    value = tuple(value)
+    if len(value) != N_SENSORS:
+        raise ValueError(f"{name} needs one value or {N_SENSORS} (sensors I, II, III), got {len(value)}")
+    return tuple(float(v) for v in value)
+
+
+class RefractionConfig(StrictModel):
+    """The refraction law used to make the stars (truth) and to correct them (navigator)."""
+
+    model: Literal["paper", "physical"] = "paper"
+    alpha_A: float = Field(1.009, gt=0.5, lt=2.0, description="Almanac factor of eq. 2 (1.009 for alpha_s = 70 deg)")
+
+
+class StarSensorConfig(StrictModel):
+    """The star sensors; defaults are the paper's (Sec. 5.2-5.3, Table 2)."""
+
+    scheme: Literal["triangular", "coplanar"] = "triangular"
+    alpha_s_deg: float = Field(70.0, ge=0.0, le=90.0, description="boresight angle from +Z_b")
+    az0_deg: float = Field(0.0, ge=-360.0, le=360.0, description="azimuth of sensor I about Z_b from +Y_b toward +X_b")
+    fov_deg: tuple[float, float, float] = Field((3.0, 3.0, 3.0), description="full width of each square field")
+    limiting_magnitude: tuple[float, float, float] = Field((8.0, 8.0, 8.0), description="Hp cut per sensor")
+    noise_arcsec: float = Field(2.0, ge=0.0, le=3600.0, description="1-sigma angular noise on each of two axes")
+    refraction: RefractionConfig = RefractionConfig()
+
+    @field_validator("fov_deg", "limiting_magnitude", mode="before")
+    @classmethod
+    def _broadcast(cls, v, info):
+        return _three(v, info.field_name)
+
+    @field_validator("fov_deg")
+    @classmethod
+    def _fov_range(cls, v):
+        for x in v:
+            if not (0.0 < x < 60.0):
+                raise ValueError(f"each field of view must be > 0 and < 60 deg, got {x}")
+        return v
+
+    @field_validator("limiting_magnitude")
+    @classmethod
+    def _mag_range(cls, v):
+        for x in v:
+            if not (-2.0 <= x <= 12.0):
+                raise ValueError(f"each limiting magnitude must be within -2 to 12, got {x}")
+        return v
+
+    def boresight_angles(self) -> tuple[np.ndarray, np.ndarray]:
+        """(angle from +Z_b, azimuth) of each boresight, rad."""
+        a = self.alpha_s_deg * DEG
+        if self.scheme == "triangular":
+            az0 = self.az0_deg * DEG
+            return np.full(N_SENSORS, a), az0 + np.array([0.0, 120.0, 240.0]) * DEG
+        return np.array([0.0, a, a]), np.array([0.0, 90.0, -90.0]) * DEG
+
+    def installation(self) -> np.ndarray:
+        """C_b_s for each sensor, shape (3, 3, 3): v_s = C_b_s[j] @ v_b."""
+        alpha, az = self.boresight_angles()
+        return R1(-alpha) @ R3(-az)
+
+
+@dataclass(frozen=True)
+class StarObservation:
+    """The matched star pairs of one epoch, all sensors together.
+
+    u_r (n, 3): catalogue (real) directions in i; v_a (n, 3): measured apparent directions in b
+    (with noise); v_a_true (n, 3): the same without noise; sensor (n,): 0, 1, 2 for I, II, III;
+    hip, mag (n,): Hipparcos number and Hp; counts (3,): stars per sensor.
+    """
+
+    u_r: np.ndarray
+    v_a: np.ndarray
+    v_a_true: np.ndarray
+    sensor: np.ndarray
+    hip: np.ndarray
+    mag: np.ndarray
+    counts: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.sensor.size)
+
+    def select(self, sensors: Sequence[int]) -> "StarObservation":
+        keep = np.isin(self.sensor, np.asarray(sensors))
+        counts = np.array([self.counts[j] if j in sensors else 0 for j in range(N_SENSORS)])
+        return StarObservation(self.u_r[keep], self.v_a[keep], self.v_a_true[keep], self.sensor[keep],
+                               self.hip[keep], self.mag[keep], counts)
+
+
+@njit(cache=True)
+def _dot3(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True)
+def observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, candidates,
+                   out_star, out_sensor, out_u_a):
+    """Stars seen by each active sensor (SPEC 7 step 1). Writes index rows, sensor ids and the
+    apparent directions in i; returns the number of stars (it may exceed the buffers' length,
+    in which case only the first len(out_star) are written)."""
+    n = 0
+    cap = out_star.shape[0]
+    boresight = np.empty(3)
+    for j in range(C_i_s.shape[0]):
+        if not active[j]:
+            continue
+        for k in range(3):
+            boresight[k] = C_i_s[j, 2, k]
+        # cone about the boresight: the field's half-diagonal plus the largest refraction shift
+        half_diag = math.atan(math.sqrt(2.0) * tan_half_fov[j])
+        z_bore = math.acos(min(1.0, max(-1.0, _dot3(boresight, zeta_i))))
+        z_edge = min(z_bore + half_diag, MAX_REAL_ZENITH)
+        margin = abs(A * math.tan(z_edge)) + abs(B * math.tan(z_edge) ** 3) + 1e-6
+        m = query_cone(index, boresight, math.cos(half_diag + margin), mag_limit[j], candidates)
+        m = min(m, candidates.shape[0])
+        for c in range(m):
+            s = candidates[c]
+            u = index.u[s]
+            cz = _dot3(u, zeta_i)
+            z_r = math.acos(min(1.0, max(-1.0, cz)))
+            if z_r >= MAX_REAL_ZENITH:
+                continue
+            z_a = apparent_from_real_kernel(z_r, A, B)
+            # u_a = cos z_a zeta + sin z_a t, t the unit tangent from zeta toward u_r
+            sz = math.sin(z_r)
+            u_a = np.empty(3)
+            if sz > 0.0:
+                for k in range(3):
+                    t = (u[k] - cz * zeta_i[k]) / sz
+                    u_a[k] = math.cos(z_a) * zeta_i[k] + math.sin(z_a) * t
+            else:
+                for k in range(3):
+                    u_a[k] = u[k]
+            x = C_i_s[j, 0, 0] * u_a[0] + C_i_s[j, 0, 1] * u_a[1] + C_i_s[j, 0, 2] * u_a[2]
+            y = C_i_s[j, 1, 0] * u_a[0] + C_i_s[j, 1, 1] * u_a[1] + C_i_s[j, 1, 2] * u_a[2]
+            z = C_i_s[j, 2, 0] * u_a[0] + C_i_s[j, 2, 1] * u_a[1] + C_i_s[j, 2, 2] * u_a[2]
+            if z <= 0.0 or abs(x) > tan_half_fov[j] * z or abs(y) > tan_half_fov[j] * z:
+                continue
+            if n < cap:
+                out_star[n] = s
+                out_sensor[n] = j
+                for k in range(3):
+                    out_u_a[n, k] = u_a[k]
+            n += 1
+    return n
+
+
+def add_direction_noise(v: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """Perturb unit vectors by independent N(0, sigma^2) angles about two axes orthogonal to
+    each (SPEC A17)."""
+    if v.shape[0] == 0 or sigma == 0.0:
+        return v.copy()
+    # an orthonormal pair (e1, e2) perpendicular to each v
+    helper = np.where(np.abs(v[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+    e1 = np.cross(v, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(v, e1)
+    n = rng.standard_normal((v.shape[0], 2)) * sigma
+    out = v + n[:, :1] * e1 + n[:, 1:] * e2
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
+class StarSensors:
+    """The triple star sensor of one aircraft: installation, fields, magnitude cuts, refraction
+    and noise, observing a :class:`~hale_env.sky.catalog.StarCatalog`.
+
+    Parameters
+    ----------
+    config : StarSensorConfig
+    catalog : StarCatalog, optional
+        Defaults to Hipparcos-2 at epoch 2025.0 cut at the brightest limiting magnitude needed.
+    """
+
+    def __init__(self, config: StarSensorConfig | None = None, catalog: StarCatalog | None = None,
+                 epoch_jyear: float = 2025.0, capacity: int = 4096):
+        self.config = config or StarSensorConfig()
+        need = max(self.config.limiting_magnitude)
+        if catalog is None:
+            catalog = load_catalog(epoch_jyear=epoch_jyear, mag_limit=max(need, 8.0))
+        elif catalog.mag_limit < need:
+            raise ValueError(
+                f"limiting_magnitude {need} is fainter than the catalogue's cut {catalog.mag_limit}"
+            )
+        self.catalog = catalog
+        self.index: StarIndex = build_index(catalog)
+        self.C_b_s = np.ascontiguousarray(self.config.installation())
+        self.tan_half_fov = np.tan(0.5 * np.asarray(self.config.fov_deg) * DEG)
+        self.mag_limit = np.asarray(self.config.limiting_magnitude, dtype=float)
+        self.sigma = self.config.noise_arcsec * ARCSEC
+        self._candidates = np.empty(capacity, dtype=np.int64)
+        self._star = np.empty(capacity, dtype=np.int64)
+        self._sensor = np.empty(capacity, dtype=np.int64)
+        self._u_a = np.empty((capacity, 3))
+
+    def boresights_b(self) -> np.ndarray:
+        """Boresight unit vectors in b, shape (3, 3) (row j is sensor j)."""
+        return self.C_b_s[:, 2, :].copy()
+
+    def refraction_coefficients(self, h: float) -> tuple[float, float]:
+        r = self.config.refraction
+        return refraction_coefficients(h, r.alpha_A, r.model)
+
+    def observe(self, C_i_b: np.ndarray, zeta_i: np.ndarray, h: float, rng: np.random.Generator | None = None,
+                active: Sequence[bool] = (True, True, True), mag_limit: Sequence[float] | None = None,
+                noise: bool = True) -> StarObservation:
+        """The stars seen at one epoch by the true attitude C_i_b, true zenith zeta_i (unit, in i)
+        and altitude h (m). ``mag_limit`` overrides the configured cuts (e.g. a bright sky)."""
+        C_i_b = np.asarray(C_i_b, dtype=float)
+        zeta_i = np.ascontiguousarray(zeta_i, dtype=float)
+        A, B = self.refraction_coefficients(h)
+        C_i_s = np.ascontiguousarray(self.C_b_s @ C_i_b)
+        mags = self.mag_limit if mag_limit is None else np.asarray(_three(mag_limit, "mag_limit"))
+        if np.any(mags > self.catalog.mag_limit):
+            raise ValueError(f"mag_limit {mags.max()} is fainter than the catalogue's cut {self.catalog.mag_limit}")
+        act = np.asarray(active, dtype=np.bool_)
+        if act.shape != (N_SENSORS,):
+            raise ValueError(f"active must name {N_SENSORS} sensors, got shape {act.shape}")
+        n = observe_kernel(self.index, C_i_s, self.tan_half_fov, mags, act, zeta_i, A, B,
+                           self._candidates, self._star, self._sensor, self._u_a)
+        if n > self._star.shape[0]:
+            raise RuntimeError(f"{n} stars seen, more than the buffer of {self._star.shape[0]}; raise capacity")
+        star = self._star[:n].copy()
+        sensor = self._sensor[:n].copy()
+        u_a = self._u_a[:n].copy()
+        v_a_true = u_a @ C_i_b.T
+        if noise and self.sigma > 0.0:
+            if rng is None:
+                raise ValueError("a numpy Generator is needed to draw the sensor noise (or pass noise=False)")
+            v_a = add_direction_noise(v_a_true, self.sigma, rng)
+        else:
+            v_a = v_a_true.copy()
+        counts = np.bincount(sensor, minlength=N_SENSORS)
+        return StarObservation(self.index.u[star], v_a, v_a_true, sensor, self.index.hip[star],
+                               self.index.mag[star], counts)
+
+
+__all__ = [
+    "RefractionConfig", "StarSensorConfig", "StarObservation", "StarSensors", "observe_kernel",
+    "add_direction_noise", "SENSOR_NAMES", "N_SENSORS",
+]
