@@ -185,3 +185,104 @@ __all__ = [
     "C_n_b_from_euler", "euler_from_C_n_b", "C_n_b_from_absolute", "C_i_b_from_relative",
     "skew", "rotation_angle", "orthonormalize", "wrap_pi",
 ]
+
+
+# --- numba kernels for the hot loops (the same conventions, scalar and allocation-free) ---------
+# Each writes its result into ``out`` so the 10 Hz loop allocates nothing.
+
+from numba import njit  # noqa: E402  (kept beside the kernels that need it)
+
+
+@njit(cache=True)
+def C_n_b_from_euler_kernel(psi, theta, phi_r, out):
+    """out = C_n^b = R2(phi_r) R1(theta) R3(-psi) (3-1-2), as C_n_b_from_euler."""
+    cp, sp = np.cos(psi), np.sin(psi)
+    ct, st = np.cos(theta), np.sin(theta)
+    cr, sr = np.cos(phi_r), np.sin(phi_r)
+    # R3(-psi) = [[cp, -sp, 0], [sp, cp, 0], [0, 0, 1]]
+    # R1(theta) R3(-psi) = [[cp, -sp, 0], [ct sp, ct cp, st], [-st sp, -st cp, ct]]
+    a00, a01, a02 = cp, -sp, 0.0
+    a10, a11, a12 = ct * sp, ct * cp, st
+    a20, a21, a22 = -st * sp, -st * cp, ct
+    # R2(phi_r) = [[cr, 0, -sr], [0, 1, 0], [sr, 0, cr]]
+    out[0, 0] = cr * a00 - sr * a20
+    out[0, 1] = cr * a01 - sr * a21
+    out[0, 2] = cr * a02 - sr * a22
+    out[1, 0] = a10
+    out[1, 1] = a11
+    out[1, 2] = a12
+    out[2, 0] = sr * a00 + cr * a20
+    out[2, 1] = sr * a01 + cr * a21
+    out[2, 2] = sr * a02 + cr * a22
+
+
+@njit(cache=True)
+def euler_from_C_n_b_kernel(C):
+    """(psi in [0, 2 pi), theta, phi_r) of C_n^b, as euler_from_C_n_b."""
+    theta = np.arcsin(min(1.0, max(-1.0, C[1, 2])))
+    phi_r = np.arctan2(-C[0, 2], C[2, 2])
+    psi = np.arctan2(C[1, 0], C[1, 1])
+    if psi < 0.0:
+        psi += 2.0 * np.pi
+    return psi, theta, phi_r
+
+
+@njit(cache=True)
+def C_e_n_kernel(lat, lon, out):
+    """out = C_e^n = R1(90 deg - lat) R3(90 deg + lon), as C_e_n."""
+    sl, cl = np.sin(lat), np.cos(lat)
+    so, co = np.sin(lon), np.cos(lon)
+    out[0, 0], out[0, 1], out[0, 2] = -so, co, 0.0
+    out[1, 0], out[1, 1], out[1, 2] = -sl * co, -sl * so, cl
+    out[2, 0], out[2, 1], out[2, 2] = cl * co, cl * so, sl
+
+
+@njit(cache=True)
+def C_i_e_kernel(A, out):
+    """out = C_i^e = R3(A)."""
+    c, s = np.cos(A), np.sin(A)
+    out[0, 0], out[0, 1], out[0, 2] = c, s, 0.0
+    out[1, 0], out[1, 1], out[1, 2] = -s, c, 0.0
+    out[2, 0], out[2, 1], out[2, 2] = 0.0, 0.0, 1.0
+
+
+@njit(cache=True)
+def rotvec_to_dcm_kernel(phi, out):
+    """out = exp([phi x]) (Rodrigues): the matrix that maps a frame rotated by the rotation vector
+    phi back to the original one, i.e. C_b(k)^b(k-1) for a body rotation phi (active sense)."""
+    x, y, z = phi[0], phi[1], phi[2]
+    a2 = x * x + y * y + z * z
+    if a2 < 1e-8:
+        # series to O(a^4): sin a / a and (1 - cos a) / a^2
+        s = 1.0 - a2 / 6.0 + a2 * a2 / 120.0
+        c = 0.5 - a2 / 24.0 + a2 * a2 / 720.0
+    else:
+        a = np.sqrt(a2)
+        s = np.sin(a) / a
+        c = (1.0 - np.cos(a)) / a2
+    out[0, 0] = 1.0 - c * (y * y + z * z)
+    out[0, 1] = -s * z + c * x * y
+    out[0, 2] = s * y + c * x * z
+    out[1, 0] = s * z + c * x * y
+    out[1, 1] = 1.0 - c * (x * x + z * z)
+    out[1, 2] = -s * x + c * y * z
+    out[2, 0] = -s * y + c * x * z
+    out[2, 1] = s * x + c * y * z
+    out[2, 2] = 1.0 - c * (x * x + y * y)
+
+
+@njit(cache=True)
+def dcm_to_rotvec_kernel(C, out):
+    """The rotation vector phi with exp([phi x]) = C (inverse of rotvec_to_dcm_kernel), |phi| < pi."""
+    tr = C[0, 0] + C[1, 1] + C[2, 2]
+    vx = 0.5 * (C[2, 1] - C[1, 2])
+    vy = 0.5 * (C[0, 2] - C[2, 0])
+    vz = 0.5 * (C[1, 0] - C[0, 1])
+    s = np.sqrt(vx * vx + vy * vy + vz * vz)  # sin a
+    c = 0.5 * (tr - 1.0)  # cos a
+    a = np.arctan2(s, c)
+    if s < 1e-6:
+        k = 1.0 + a * a / 6.0 + 7.0 * a**4 / 360.0  # a / sin a
+    else:
+        k = a / s
+    out[0], out[1], out[2] = k * vx, k * vy, k * vz

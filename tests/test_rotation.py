@@ -146,3 +146,33 @@ def test_orthonormalize_returns_nearest_rotation():
 @pytest.mark.parametrize("x, expected", [(3.5, 3.5 - 2 * np.pi), (-3.5, 2 * np.pi - 3.5), (np.pi, np.pi)])
 def test_wrap_pi(x, expected):
     assert np.isclose(rot.wrap_pi(x), expected)
+
+
+@settings(max_examples=100, deadline=None)  # the first example compiles the kernels
+@given(st.floats(0, 2 * np.pi), st.floats(-1.5, 1.5), st.floats(-np.pi, np.pi))
+def test_numba_kernels_equal_the_array_api(psi, theta, phi_r):
+    out = np.empty((3, 3))
+    rot.C_n_b_from_euler_kernel(psi, theta, phi_r, out)
+    np.testing.assert_allclose(out, rot.C_n_b_from_euler(psi, theta, phi_r), atol=1e-15)
+    np.testing.assert_allclose(rot.euler_from_C_n_b_kernel(out), rot.euler_from_C_n_b(out), atol=1e-15)
+    rot.C_e_n_kernel(theta, psi, out)
+    np.testing.assert_allclose(out, rot.C_e_n(theta, psi), atol=1e-15)
+    rot.C_i_e_kernel(phi_r, out)
+    np.testing.assert_allclose(out, rot.C_i_e(phi_r), atol=1e-15)
+
+
+@settings(deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3), st.floats(1e-12, 3.0))
+def test_rotation_vector_is_the_matrix_exponential(axis, angle):
+    from scipy.linalg import expm
+
+    a = np.array(axis)
+    if np.linalg.norm(a) < 1e-3:
+        a = np.array([0.0, 0.0, 1.0])
+    phi = angle * a / np.linalg.norm(a)
+    C = np.empty((3, 3))
+    rot.rotvec_to_dcm_kernel(phi, C)
+    np.testing.assert_allclose(C, expm(rot.skew(phi)), atol=2e-15)
+    back = np.empty(3)
+    rot.dcm_to_rotvec_kernel(C, back)
+    np.testing.assert_allclose(back, phi, atol=2e-15 * max(1.0, 1.0 / max(np.sin(angle), 1e-3)))
