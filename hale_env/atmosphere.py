@@ -104,6 +104,29 @@ def _check_model(model: str) -> str:
     return model
 
 
+MODEL_CODE = {name: k for k, name in enumerate(REFRACTION_MODELS)}
+
+
+@njit(cache=True)
+def refraction_coefficients_kernel(h, alpha_A, model_code):
+    """(A, B) for 0 <= h <= 25 km; model_code 0 = "paper", 1 = "physical" (see MODEL_CODE).
+    The caller checks the ranges (refraction_coefficients does)."""
+    if h < TROPOPAUSE_M:
+        T = 288.15 - 6.5 * h / 1000.0
+        P = 101325.0 * max(1.0 - 0.0225577 * h / 1000.0, 0.0) ** 5.25588
+    else:
+        T = 216.65
+        P = 22632.0 * math.exp((TROPOPAUSE_M - h) / 6341.62)
+    if model_code == 0:
+        T_c = T - 273.15
+        M_A = -0.00383 * T_c / (1.0 + 0.00367 * T_c)
+        N_A = P / ALMANAC_P0_PA - 1.0
+        return ALMANAC_CONSTANT * (1.0 + alpha_A * M_A + N_A), 0.0
+    gamma = GAMMA_STANDARD * (P / _P_STANDARD) * (_T_STANDARD / T)
+    beta = _R_DRY * T / (_G0 * _R_EARTH)
+    return gamma * (1.0 - beta), -gamma * (beta - 0.5 * gamma)
+
+
 def refraction_coefficients(h: float, alpha_A: float = 1.0, model: str = "paper") -> tuple[float, float]:
     """(A, B) in radians such that ``rho = A tan z_a + B tan^3 z_a`` at altitude h (m).
 
@@ -112,13 +135,9 @@ def refraction_coefficients(h: float, alpha_A: float = 1.0, model: str = "paper"
     _check_model(model)
     if not (np.isfinite(alpha_A) and alpha_A > 0.0):
         raise ValueError(f"alpha_A = {alpha_A!r} must be a positive number (eq. 2)")
-    P = float(isa_pressure(h))
-    T = float(isa_temperature(h))
-    if model == "paper":
-        return ALMANAC_CONSTANT * (1.0 + alpha_A * almanac_M_A(T - 273.15) + almanac_N_A(P)), 0.0
-    gamma = GAMMA_STANDARD * (P / _P_STANDARD) * (_T_STANDARD / T)
-    beta = _R_DRY * T / (_G0 * _R_EARTH)
-    return gamma * (1.0 - beta), -gamma * (beta - 0.5 * gamma)
+    _check_altitude(h)
+    A, B = refraction_coefficients_kernel(float(h), float(alpha_A), MODEL_CODE[model])
+    return float(A), float(B)
 
 
 # --- scalar kernels (numba) ---------------------------------------------------------------------
@@ -224,6 +243,6 @@ def apparent_zenith_from_refraction(rho, h, alpha_A: float = 1.0, model: str = "
 __all__ = [
     "isa_pressure", "isa_temperature", "almanac_M_A", "almanac_N_A", "refraction_coefficients",
     "refraction_angle", "apparent_zenith_from_real", "apparent_zenith_from_refraction",
-    "refraction_kernel", "apparent_from_real_kernel", "apparent_from_refraction_kernel",
+    "refraction_coefficients_kernel", "MODEL_CODE", "refraction_kernel", "apparent_from_real_kernel", "apparent_from_refraction_kernel",
     "REFRACTION_MODELS", "ALMANAC_CONSTANT",
 ]

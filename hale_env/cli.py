@@ -15,6 +15,9 @@ REPRODUCTIONS = {
     "fig10": ("hale_env.reproduce.fig10", "zenith error range against z_a (Sec. 5.1, Fig. 10)"),
     "table1": ("hale_env.reproduce.table1", "static CNS Monte Carlo, Scheme 2 (Sec. 5.2.2, Fig. 14, Table 1)"),
     "fig16": ("hale_env.reproduce.fig16", "loss landscape about the nominal zenith (Sec. 5.2.2, Fig. 16)"),
+    "table3": ("hale_env.reproduce.table3", "4 h flight, corrected against uncorrected, over seeds (Sec. 5.3.2, "
+                                            "Table 3, Figs. 18-22, NEES)"),
+    "day24": ("hale_env.reproduce.day24", "24 h, six cycles with M = 8.0 ... 6.5 (Sec. 5.3.3, Fig. 23)"),
 }
 
 
@@ -38,8 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="; ".join(f"{k}: {v[1]}" for k, v in REPRODUCTIONS.items()) + "; all: every one")
     rep.add_argument("--json", type=Path, default=None, dest="json_path",
                      help="write the figures to this JSON file (default OUT/NAME.json)")
-    rep.add_argument("--runs", type=_positive_int, default=None, help="Monte Carlo runs (shortens a long one)")
-    rep.add_argument("--seed", type=int, default=0, help="seed of the random draws (default 0)")
+    rep.add_argument("--runs", type=_positive_int, default=None,
+                     help="Monte Carlo runs or seeds (table1: draws, default 200; table3: seeds, default 20; day24: seeds, default 1)")
+    rep.add_argument("--seed", type=int, default=0, help="seed of the random draws; table3 and day24 fly seeds SEED ... SEED+RUNS-1 (default 0)")
     rep.add_argument("--out", type=Path, default=DEFAULT_OUT, dest="out_dir",
                      help=f"folder for JSON and PNG results (default {DEFAULT_OUT}/)")
     rep.add_argument("--no-plot", action="store_true", help="skip the PNG plots")

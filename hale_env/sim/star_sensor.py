@@ -187,19 +187,43 @@ def observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, 
     return n
 
 
+@njit(cache=True)
+def perturb_direction_kernel(v, n1, n2, sigma, out):
+    """out = v turned by the small angles sigma*n1 and sigma*n2 about two axes orthogonal to the
+    unit vector v (SPEC A17), renormalised."""
+    # e1 = v x (X or Y, whichever is less parallel), e2 = v x e1
+    if abs(v[0]) < 0.9:
+        e1x, e1y, e1z = 0.0, v[2], -v[1]
+    else:
+        e1x, e1y, e1z = -v[2], 0.0, v[0]
+    norm = math.sqrt(e1x * e1x + e1y * e1y + e1z * e1z)
+    e1x, e1y, e1z = e1x / norm, e1y / norm, e1z / norm
+    e2x = v[1] * e1z - v[2] * e1y
+    e2y = v[2] * e1x - v[0] * e1z
+    e2z = v[0] * e1y - v[1] * e1x
+    a, b = sigma * n1, sigma * n2
+    x = v[0] + a * e1x + b * e2x
+    y = v[1] + a * e1y + b * e2y
+    z = v[2] + a * e1z + b * e2z
+    norm = math.sqrt(x * x + y * y + z * z)
+    out[0], out[1], out[2] = x / norm, y / norm, z / norm
+
+
+@njit(cache=True)
+def _perturb_all(v, normals, sigma, out):
+    for k in range(v.shape[0]):
+        perturb_direction_kernel(v[k], normals[k, 0], normals[k, 1], sigma, out[k])
+
+
 def add_direction_noise(v: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
-    """Perturb unit vectors by independent N(0, sigma^2) angles about two axes orthogonal to
-    each (SPEC A17)."""
+    """Perturb unit vectors (n, 3) by independent N(0, sigma^2) angles about two axes orthogonal
+    to each (SPEC A17); draws 2 n normals from rng."""
+    v = np.ascontiguousarray(v, dtype=float)
     if v.shape[0] == 0 or sigma == 0.0:
         return v.copy()
-    # an orthonormal pair (e1, e2) perpendicular to each v
-    helper = np.where(np.abs(v[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
-    e1 = np.cross(v, helper)
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = np.cross(v, e1)
-    n = rng.standard_normal((v.shape[0], 2)) * sigma
-    out = v + n[:, :1] * e1 + n[:, 1:] * e2
-    return out / np.linalg.norm(out, axis=1, keepdims=True)
+    out = np.empty_like(v)
+    _perturb_all(v, rng.standard_normal((v.shape[0], 2)), float(sigma), out)
+    return out
 
 
 class StarSensors:
@@ -278,5 +302,5 @@ class StarSensors:
 
 __all__ = [
     "RefractionConfig", "StarSensorConfig", "StarObservation", "StarSensors", "observe_kernel",
-    "add_direction_noise", "SENSOR_NAMES", "N_SENSORS",
+    "add_direction_noise", "perturb_direction_kernel", "SENSOR_NAMES", "N_SENSORS",
 ]

@@ -1,0 +1,539 @@
+"""One seeded flight: truth, IMU, star sensors, altimeter and the deep-integrated navigator,
+advanced together (layer 5 of DESIGN.md; no Gymnasium here).
+
+``Flight(config, seed).advance(seconds, active_sensors)`` runs the 10 Hz loop inside one numba
+call and returns what happened in the interval, one row per Kalman update (2 Hz by default):
+the truth errors of the navigation solution, the stars each sensor saw, the filter's own
+consistency figures (normalised estimation errors squared, NEES) and the loss of eq. 26.
+
+Per IMU step (0.1 s): the truth advances under the active segment's command and gives the exact
+IMU increments (:mod:`hale_env.sim.trajectory`); the IMU adds its constant bias and white noise
+(:mod:`hale_env.sim.imu`); the INS compensates the filter's bias estimates and mechanises
+(:mod:`hale_env.nav.sins`); the transition matrix accumulates F (:mod:`hale_env.nav.kalman`).
+Per update (0.5 s): the covariance is propagated; the sensors observe the catalogue from the true
+state (refracted, in the field, with noise); the navigator forms its star measurement
+(:mod:`hale_env.nav.navigator`) and the altimeter's; the filter updates, feeds back and resets.
+
+Randomness (DESIGN.md): four streams spawned from one SeedSequence(seed): IMU (biases and
+sample noise), star sensor noise, altimeter noise, initial errors. Changing the sensor selection
+changes only what the star stream is used for, never the IMU noise of the flight. Same seed and
+same calls give bit-identical results.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Sequence
+
+import numpy as np
+from numba import njit
+from pydantic import Field
+
+from .atmosphere import MODEL_CODE, refraction_coefficients_kernel
+from .config import StrictModel
+from .earth import OMEGA_IE, radii
+from .nav.cns import correct_refraction_kernel
+from .nav.kalman import (F_matrix, IDX_ACCEL, IDX_ATT, IDX_GYRO, IDX_POS, IDX_VEL, N_STATES,
+                         accumulate_transition, process_noise, propagate)
+from .nav.navigator import MODE_CODE, NavigatorConfig, altimeter_update, star_information, star_sigma, star_update
+from .nav.sins import HIST_SIZE, init_history, shift_history, sins_step
+from .rotation import (C_e_n_kernel, C_i_e_kernel, C_n_b_from_euler, euler_from_C_n_b_kernel, rotvec_to_dcm_kernel)
+from .sim.imu import AltimeterConfig, IMUConfig, draw_imu_biases, process_noise_psd
+from .sim.star_sensor import N_SENSORS, StarSensorConfig, StarSensors, observe_kernel, perturb_direction_kernel
+from .sim.trajectory import (S_EULER, S_POS, S_T, S_VEL, TRUTH_SIZE, FlightPlanConfig, segment_index, segment_table,
+                             truth_C_b_n, truth_imu_step, truth_init)
+from .units import ARCSEC, DEG
+
+MAX_STARS = 256  # stars per update, all sensors; far above the ~25 at M = 8.0
+
+
+class FlightConfig(StrictModel):
+    """Everything one flight needs; every default is the paper's (Sec. 5.3, Table 2)."""
+
+    plan: FlightPlanConfig = Field(default_factory=FlightPlanConfig)
+    sensors: StarSensorConfig = Field(default_factory=StarSensorConfig)
+    imu: IMUConfig = Field(default_factory=IMUConfig)
+    altimeter: AltimeterConfig = Field(default_factory=AltimeterConfig)
+    navigator: NavigatorConfig = Field(default_factory=NavigatorConfig)
+    catalog_epoch_jyear: float = Field(2025.0, ge=1900.0, le=2200.0, description="epoch of the star positions")
+
+
+@dataclass
+class FlightRecord:
+    """One row per Kalman update of an interval. Errors are INS minus truth.
+
+    t (s); attitude_error_arcsec (n, 3): pitch, roll, yaw; velocity_error_mps (n, 3): E, N, U;
+    position_error_arcsec (n, 2): lat, lon; altitude_error_m (n,); horizontal_error_m (n,);
+    stars (n, 3): stars seen per sensor; nees_position (n,) (2 dof: lat, lon) and
+    nees_attitude (n,) (3 dof: Phi) after the update; nis (n,) and measurements (n,): the summed
+    normalised innovation squared and the number of scalar star measurements; loss (n,): eq. 26
+    with the updated INS attitude and zenith (0 without stars); sigma_position_m (n, 2) and
+    sigma_attitude_arcsec (n, 3): the filter's 1-sigma; covariance_ok (n,): P symmetric and
+    positive definite after the update.
+    """
+
+    t: np.ndarray
+    attitude_error_arcsec: np.ndarray
+    velocity_error_mps: np.ndarray
+    position_error_arcsec: np.ndarray
+    altitude_error_m: np.ndarray
+    horizontal_error_m: np.ndarray
+    stars: np.ndarray
+    nees_position: np.ndarray
+    nees_attitude: np.ndarray
+    nis: np.ndarray
+    measurements: np.ndarray
+    loss: np.ndarray
+    sigma_position_m: np.ndarray
+    sigma_attitude_arcsec: np.ndarray
+    covariance_ok: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @classmethod
+    def concatenate(cls, records: Sequence["FlightRecord"]) -> "FlightRecord":
+        return cls(**{f.name: np.concatenate([getattr(r, f.name) for r in records]) for f in fields(cls)})
+
+    def window(self, t0: float, t1: float) -> "FlightRecord":
+        """The rows with t0 < t <= t1."""
+        keep = (self.t > t0) & (self.t <= t1)
+        return type(self)(**{f.name: getattr(self, f.name)[keep] for f in fields(self)})
+
+    def rmse(self) -> dict:
+        """RMSE over the rows, in the paper's Table 3 units."""
+        def r(a):
+            return np.sqrt(np.mean(np.square(a), axis=0))
+        return {
+            "attitude_rmse_arcsec": r(self.attitude_error_arcsec).tolist(),
+            "velocity_rmse_mps": r(self.velocity_error_mps).tolist(),
+            "position_rmse_arcsec": r(self.position_error_arcsec).tolist(),
+            "total_position_rmse_m": float(r(self.horizontal_error_m)),
+        }
+
+
+# indices of the per-update record array written by the kernel
+R_T, R_ATT, R_VEL, R_POS, R_HOR, R_STARS, R_NEES_P, R_NEES_A, R_NIS, R_NMEAS, R_LOSS, R_SIG_P, R_SIG_A, R_OK = (
+    0, 1, 4, 7, 10, 11, 14, 15, 16, 17, 18, 19, 21, 24)
+R_SIZE = 25
+
+
+@njit(cache=True)
+def _matmul(A, B, out):
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
+
+
+@njit(cache=True)
+def _transpose(A, out):
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[j, i]
+
+
+@njit(cache=True)
+def _is_positive_definite(P, L):
+    """Cholesky of the symmetric P into L; False if a pivot is not positive or P is not symmetric."""
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            if P[i, j] != P[j, i]:
+                return False
+    for j in range(n):
+        d = P[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return False
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, n):
+            a = P[i, j]
+            for k in range(j):
+                a -= L[i, k] * L[j, k]
+            L[i, j] = a / L[j, j]
+    return True
+
+
+@njit(cache=True)
+def _quadratic_inverse(P, start, m, e):
+    """e^T (P[start:start+m, start:start+m])^-1 e (m = 2 or 3); NaN when that block of P is
+    singular (a state the filter is told is known exactly, e.g. an ideal IMU)."""
+    S = np.empty((m, m))
+    for i in range(m):
+        for j in range(m):
+            S[i, j] = P[start + i, start + j]
+    scale = 0.0
+    for i in range(m):
+        scale = max(scale, S[i, i])
+    if not scale > 0.0 or abs(np.linalg.det(S)) <= 1e-12 * scale**m:
+        return np.nan
+    return float(e @ np.linalg.solve(S, e))
+
+
+@njit(cache=True)
+def advance_kernel(n_steps, dt, update_every, mode, A0,
+                   seg_t, seg_bank, seg_pitch, seg_roll_rate, seg_pitch_rate, speed,
+                   truth, hist_true, C_ins, vel_ins, pos_ins, hist_ins, eps_hat, nabla_hat,
+                   x, P, Phi_acc, sub_step,
+                   eps, nabla, sigma_gyro, sigma_accel, q_gyro, q_accel, rng_imu,
+                   index, C_b_s, tan_half_fov, mag_limit, active, sigma_star, rng_star,
+                   true_alpha_A, true_model, nav_alpha_A, nav_model, star_r2,
+                   sigma_alt, bias_alt, alt_r2, rng_alt, q_vertical, records):
+    """The 10 Hz loop of one interval (see the module docstring). Returns the rows written."""
+    # work arrays (allocated once per call, not per step)
+    dth = np.empty(3)
+    dv = np.empty(3)
+    f_n = np.empty(3)
+    F = np.zeros((N_STATES, N_STATES))
+    Qd = np.empty((N_STATES, N_STATES))
+    work = np.empty((N_STATES, N_STATES))
+    L = np.zeros((N_STATES, N_STATES))
+    hvec = np.empty(N_STATES)
+    kwork = np.empty(2 * N_STATES)
+    theta_map = np.empty((3, 3))
+    C_bn_true = np.empty((3, 3))
+    C_nb_true = np.empty((3, 3))
+    C_nb_ins = np.empty((3, 3))
+    C_en = np.empty((3, 3))
+    C_ie = np.empty((3, 3))
+    T3 = np.empty((3, 3))
+    C_ib_true = np.empty((3, 3))
+    C_ib_ins = np.empty((3, 3))
+    C_i_s = np.empty((C_b_s.shape[0], 3, 3))
+    E = np.empty((3, 3))
+    zeta_i = np.empty(3)
+    zeta_b = np.empty(3)
+    v_true = np.empty(3)
+    M = np.empty((3, 3))
+    Y = np.empty(3)
+    cand = np.empty(4096, dtype=np.int64)
+    star_idx = np.empty(MAX_STARS, dtype=np.int64)
+    sensor_id = np.empty(MAX_STARS, dtype=np.int64)
+    u_a = np.empty((MAX_STARS, 3))
+    u_r = np.empty((MAX_STARS, 3))
+    v_meas = np.empty((MAX_STARS, 3))
+    v_corr = np.empty((MAX_STARS, 3))
+    dvel = np.empty(3)
+    dpos = np.empty(3)
+    phi = np.empty(3)
+    e2 = np.empty(2)
+    e3 = np.empty(3)
+    n_rows = 0
+    any_active = False
+    for j in range(active.shape[0]):
+        any_active = any_active or active[j]
+
+    for k in range(n_steps):
+        # --- truth and IMU ------------------------------------------------------------------
+        i = segment_index(seg_t, truth[S_T] + 0.5 * dt)
+        truth_imu_step(truth, hist_true, seg_bank[i], seg_pitch[i], seg_roll_rate[i], seg_pitch_rate[i],
+                       speed, dt, dth, dv)
+        for a in range(3):
+            dth[a] += (eps[a] + sigma_gyro * rng_imu.standard_normal() - eps_hat[a]) * dt
+        for a in range(3):
+            dv[a] += (nabla[a] + sigma_accel * rng_imu.standard_normal() - nabla_hat[a]) * dt
+        # --- INS and the transition matrix ---------------------------------------------------
+        sins_step(C_ins, vel_ins, pos_ins, hist_ins, dth, dv, dt, f_n)
+        F_matrix(pos_ins, vel_ins, f_n, C_ins, F, False, True)
+        accumulate_transition(Phi_acc, F, dt)
+        sub_step[0] += 1
+        if sub_step[0] < update_every:
+            continue
+        sub_step[0] = 0
+
+        # --- the update epoch ------------------------------------------------------------------
+        process_noise(C_ins, q_gyro, q_accel, update_every * dt, Qd)
+        Qd[IDX_VEL + 2, IDX_VEL + 2] += q_vertical * update_every * dt
+        propagate(P, Phi_acc, Qd, work)
+        for r in range(N_STATES):
+            for c in range(N_STATES):
+                Phi_acc[r, c] = 1.0 if r == c else 0.0
+        t = truth[S_T]
+        A = A0 + OMEGA_IE * t
+        C_i_e_kernel(A, C_ie)
+        truth_C_b_n(truth, C_bn_true)
+        _transpose(C_bn_true, C_nb_true)
+        C_e_n_kernel(truth[S_POS], truth[S_POS + 1], C_en)
+        _matmul(C_nb_true, C_en, T3)
+        _matmul(T3, C_ie, C_ib_true)
+        # true zenith in i: C_e^i (Up in e), Up in e = row 3 of C_e^n
+        for r in range(3):
+            zeta_i[r] = C_ie[0, r] * C_en[2, 0] + C_ie[1, r] * C_en[2, 1] + C_ie[2, r] * C_en[2, 2]
+        _transpose(C_ins, C_nb_ins)
+        C_e_n_kernel(pos_ins[0], pos_ins[1], C_en)
+        _matmul(C_nb_ins, C_en, T3)
+        _matmul(T3, C_ie, C_ib_ins)
+        for r in range(3):
+            zeta_b[r] = C_nb_ins[r, 2]  # Up in b by the INS
+
+        counts0 = 0
+        counts1 = 0
+        counts2 = 0
+        n_star = 0
+        n_meas = 0
+        nis = 0.0
+        if mode != 2 and any_active:
+            for j in range(C_b_s.shape[0]):
+                _matmul(C_b_s[j], C_ib_true, C_i_s[j])
+            A_t, B_t = refraction_coefficients_kernel(truth[S_POS + 2], true_alpha_A, true_model)
+            n_star = observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A_t, B_t,
+                                    cand, star_idx, sensor_id, u_a)
+            n_star = min(n_star, MAX_STARS)
+            for l in range(n_star):
+                for r in range(3):
+                    u_r[l, r] = index.u[star_idx[l], r]
+                for r in range(3):
+                    v_true[r] = C_ib_true[r, 0] * u_a[l, 0] + C_ib_true[r, 1] * u_a[l, 1] + C_ib_true[r, 2] * u_a[l, 2]
+                n1 = rng_star.standard_normal()
+                n2 = rng_star.standard_normal()
+                perturb_direction_kernel(v_true, n1, n2, sigma_star, v_meas[l])
+                if sensor_id[l] == 0:
+                    counts0 += 1
+                elif sensor_id[l] == 1:
+                    counts1 += 1
+                else:
+                    counts2 += 1
+            if n_star > 0:
+                if mode == 0:  # corrected: refraction removed about the INS zenith (Fig. 9)
+                    A_n, B_n = refraction_coefficients_kernel(min(max(pos_ins[2], 0.0), 25000.0),
+                                                              nav_alpha_A, nav_model)
+                    correct_refraction_kernel(v_meas[:n_star], zeta_b, A_n, B_n, v_corr[:n_star])
+                else:
+                    v_corr[:n_star] = v_meas[:n_star]
+                star_information(u_r, v_corr, n_star, C_ib_ins, M, Y)
+                n_meas, nis = star_update(x, P, M, Y, C_nb_ins, pos_ins[0], star_r2, hvec, kwork, theta_map)
+        # altimeter (eq. 36); every mode, as the paper takes h from the altimeter
+        h_alt = truth[S_POS + 2] + bias_alt + sigma_alt * rng_alt.standard_normal()
+        nis += altimeter_update(x, P, pos_ins[2], h_alt, alt_r2, hvec, kwork)
+
+        # --- feedback and reset ---------------------------------------------------------------
+        for r in range(3):
+            dvel[r] = -x[IDX_VEL + r]
+            dpos[r] = -x[IDX_POS + r]
+            vel_ins[r] += dvel[r]
+            pos_ins[r] += dpos[r]
+            phi[r] = x[IDX_ATT + r]
+            eps_hat[r] += x[IDX_GYRO + r]
+            nabla_hat[r] += x[IDX_ACCEL + r]
+        # C_b^n(INS) = (I - [Phi x]) C_b^n  ->  C_b^n = exp([Phi x]) C_b^n(INS)
+        rotvec_to_dcm_kernel(phi, E)
+        _matmul(E, C_ins, T3)
+        C_ins[:, :] = T3
+        shift_history(hist_ins, dvel, dpos)
+        for r in range(N_STATES):
+            x[r] = 0.0
+
+        # --- record ------------------------------------------------------------------------
+        rec = records[n_rows]
+        rec[R_T] = t
+        psi_i, th_i, ph_i = euler_from_C_n_b_kernel(C_ins.T)
+        psi_t, th_t, ph_t = euler_from_C_n_b_kernel(C_bn_true.T)
+        d_psi = psi_i - psi_t
+        d_psi -= 2.0 * math.pi * math.floor(d_psi / (2.0 * math.pi) + 0.5)
+        d_ph = ph_i - ph_t
+        d_ph -= 2.0 * math.pi * math.floor(d_ph / (2.0 * math.pi) + 0.5)
+        rec[R_ATT + 0] = th_i - th_t
+        rec[R_ATT + 1] = d_ph
+        rec[R_ATT + 2] = d_psi
+        for r in range(3):
+            rec[R_VEL + r] = vel_ins[r] - truth[S_VEL + r]
+            rec[R_POS + r] = pos_ins[r] - truth[S_POS + r]
+        R_M, R_N = radii(truth[S_POS])
+        dn = rec[R_POS] * (R_M + truth[S_POS + 2])
+        de = rec[R_POS + 1] * (R_N + truth[S_POS + 2]) * math.cos(truth[S_POS])
+        rec[R_HOR] = math.sqrt(dn * dn + de * de)
+        rec[R_STARS + 0] = counts0
+        rec[R_STARS + 1] = counts1
+        rec[R_STARS + 2] = counts2
+        # NEES: the true error in the filter's convention, against the filter's P
+        e2[0], e2[1] = rec[R_POS], rec[R_POS + 1]
+        rec[R_NEES_P] = _quadratic_inverse(P, IDX_POS, 2, e2)
+        _transpose(C_ins, C_nb_ins)  # updated INS C_n_b
+        _matmul(C_ins, C_nb_true, E)  # C_b^n(INS) C_n^b = I - [Phi x]
+        e3[0] = 0.5 * (E[2, 1] - E[1, 2])
+        e3[1] = 0.5 * (E[0, 2] - E[2, 0])
+        e3[2] = 0.5 * (E[1, 0] - E[0, 1])
+        for r in range(3):
+            e3[r] = -e3[r]
+        rec[R_NEES_A] = _quadratic_inverse(P, IDX_ATT, 3, e3)
+        rec[R_NIS] = nis
+        rec[R_NMEAS] = n_meas
+        # loss of eq. 26 with the updated INS attitude and zenith, a_l = 1 / n (A11)
+        loss = 0.0
+        if n_star > 0:
+            C_e_n_kernel(pos_ins[0], pos_ins[1], C_en)
+            _matmul(C_nb_ins, C_en, T3)
+            _matmul(T3, C_ie, C_ib_ins)
+            for r in range(3):
+                zeta_b[r] = C_nb_ins[r, 2]
+            for l in range(n_star):
+                vr0 = C_ib_ins[0, 0] * u_r[l, 0] + C_ib_ins[0, 1] * u_r[l, 1] + C_ib_ins[0, 2] * u_r[l, 2]
+                vr1 = C_ib_ins[1, 0] * u_r[l, 0] + C_ib_ins[1, 1] * u_r[l, 1] + C_ib_ins[1, 2] * u_r[l, 2]
+                vr2 = C_ib_ins[2, 0] * u_r[l, 0] + C_ib_ins[2, 1] * u_r[l, 1] + C_ib_ins[2, 2] * u_r[l, 2]
+                wa0, wa1, wa2 = v_meas[l, 0], v_meas[l, 1], v_meas[l, 2]
+                s = ((wa1 * vr2 - wa2 * vr1) * zeta_b[0] + (wa2 * vr0 - wa0 * vr2) * zeta_b[1]
+                     + (wa0 * vr1 - wa1 * vr0) * zeta_b[2])
+                loss += s * s
+            loss /= n_star
+        rec[R_LOSS] = loss
+        rec[R_SIG_P + 0] = math.sqrt(max(P[IDX_POS, IDX_POS], 0.0)) * (R_M + truth[S_POS + 2])
+        rec[R_SIG_P + 1] = (math.sqrt(max(P[IDX_POS + 1, IDX_POS + 1], 0.0)) * (R_N + truth[S_POS + 2])
+                            * math.cos(truth[S_POS]))
+        for r in range(3):
+            rec[R_SIG_A + r] = math.sqrt(max(P[IDX_ATT + r, IDX_ATT + r], 0.0))
+        rec[R_OK] = 1.0 if _is_positive_definite(P, L) else 0.0
+        n_rows += 1
+    return n_rows
+
+
+def _to_record(rows: np.ndarray) -> FlightRecord:
+    return FlightRecord(
+        t=rows[:, R_T].copy(),
+        attitude_error_arcsec=rows[:, R_ATT:R_ATT + 3] / ARCSEC,
+        velocity_error_mps=rows[:, R_VEL:R_VEL + 3].copy(),
+        position_error_arcsec=rows[:, R_POS:R_POS + 2] / ARCSEC,
+        altitude_error_m=rows[:, R_POS + 2].copy(),
+        horizontal_error_m=rows[:, R_HOR].copy(),
+        stars=rows[:, R_STARS:R_STARS + 3].astype(np.int64),
+        nees_position=rows[:, R_NEES_P].copy(),
+        nees_attitude=rows[:, R_NEES_A].copy(),
+        nis=rows[:, R_NIS].copy(),
+        measurements=rows[:, R_NMEAS].astype(np.int64),
+        loss=rows[:, R_LOSS].copy(),
+        sigma_position_m=rows[:, R_SIG_P:R_SIG_P + 2].copy(),
+        sigma_attitude_arcsec=rows[:, R_SIG_A:R_SIG_A + 3] / ARCSEC,
+        covariance_ok=rows[:, R_OK] > 0.5,
+    )
+
+
+class Flight:
+    """One seeded flight of the paper's navigator (layer 5).
+
+    Parameters
+    ----------
+    config : FlightConfig, optional
+        The paper's 4 h setting by default.
+    seed : int
+        Seeds the four random streams (IMU, star noise, altimeter, initial errors).
+    sensors : StarSensors, optional
+        A prebuilt sensor suite (catalogue and index) to share between flights.
+
+    ``advance(seconds, active_sensors=(True, True, True), mag_limit=None)`` flies the next
+    ``seconds`` (a whole number of update intervals) and returns a :class:`FlightRecord`.
+    """
+
+    def __init__(self, config: FlightConfig | None = None, seed: int = 0, sensors: StarSensors | None = None):
+        self.config = cfg = config or FlightConfig()
+        self.seed = int(seed)
+        ss = np.random.SeedSequence(self.seed)
+        s_imu, s_star, s_alt, s_init = ss.spawn(4)
+        self._rng_imu = np.random.Generator(np.random.PCG64(s_imu))
+        self._rng_star = np.random.Generator(np.random.PCG64(s_star))
+        self._rng_alt = np.random.Generator(np.random.PCG64(s_alt))
+        rng_init = np.random.Generator(np.random.PCG64(s_init))
+
+        self.sensors = sensors or StarSensors(cfg.sensors, epoch_jyear=cfg.catalog_epoch_jyear)
+        if sensors is not None and sensors.config != cfg.sensors:
+            raise ValueError("the StarSensors passed in were built from another StarSensorConfig")
+        self.dt = cfg.imu.dt
+        steps = cfg.navigator.update_interval_s / self.dt
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ValueError(f"navigator.update_interval_s = {cfg.navigator.update_interval_s} s must be a whole "
+                             f"number of IMU periods ({self.dt} s)")
+        self.update_every = int(round(steps))
+        self.mode = cfg.navigator.mode
+        plan = cfg.plan
+        self._seg = tuple(np.ascontiguousarray(a) for a in segment_table(plan))
+
+        # the truth at t0
+        self.truth = np.empty(TRUTH_SIZE)
+        truth_init(self.truth, plan.lat_deg * DEG, plan.lon_deg * DEG, plan.h_m, plan.heading_deg * DEG, plan.speed_mps)
+        self.hist_true = np.empty(HIST_SIZE)
+        init_history(self.hist_true, self.truth[S_VEL:S_VEL + 3], self.truth[S_POS:S_POS + 3])
+
+        # the IMU of this flight
+        self.eps, self.nabla = draw_imu_biases(cfg.imu, self._rng_imu)
+        self.q_gyro, self.q_accel = process_noise_psd(cfg.imu)
+
+        # the INS at t0, with the initial errors of Sec. 5.3.1
+        ie = cfg.navigator.initial_error
+        sig = np.array([ie.velocity_mps] * 3 + [ie.attitude_arcsec * ARCSEC] * 3
+                       + [ie.position_arcsec * ARCSEC] * 2 + [ie.altitude_m])
+        err = sig * (rng_init.standard_normal(9) if ie.random else np.ones(9))
+        C_b_n_true = C_n_b_from_euler(*self.truth[S_EULER:S_EULER + 3]).T
+        E = np.empty((3, 3))
+        rotvec_to_dcm_kernel(-err[3:6], E)  # (I - [Phi x]) to first order
+        self.C_ins = np.ascontiguousarray(E @ C_b_n_true)
+        self.vel_ins = self.truth[S_VEL:S_VEL + 3] + err[0:3]
+        self.pos_ins = self.truth[S_POS:S_POS + 3] + err[6:9]
+        self.hist_ins = np.empty(HIST_SIZE)
+        init_history(self.hist_ins, self.vel_ins, self.pos_ins)
+        self.eps_hat = np.zeros(3)
+        self.nabla_hat = np.zeros(3)
+
+        # the filter
+        self.x = np.zeros(N_STATES)
+        p0 = np.concatenate([sig**2, [cfg.imu.gyro_bias**2] * 3, [cfg.imu.accel_bias**2] * 3])
+        self.P = np.diag(p0)
+        self.Phi_acc = np.eye(N_STATES)
+        self._sub = np.zeros(1, dtype=np.int64)
+
+        r = cfg.sensors.refraction
+        n = cfg.navigator.refraction
+        self._refr = (r.alpha_A, MODEL_CODE[r.model], n.alpha_A, MODEL_CODE[n.model])
+        self._star_r2 = star_sigma(cfg.navigator, cfg.sensors.noise_arcsec) ** 2
+        alt_sigma = cfg.navigator.altimeter_noise_m or max(cfg.altimeter.noise_m, 0.01)
+        self._alt_r2 = alt_sigma**2
+        self._records: list[FlightRecord] = []
+
+    @property
+    def time(self) -> float:
+        """Seconds flown since t0."""
+        return float(self.truth[S_T])
+
+    def advance(self, seconds: float, active_sensors: Sequence[bool] = (True, True, True),
+                mag_limit: float | Sequence[float] | None = None) -> FlightRecord:
+        """Fly ``seconds`` more with the given sensors on; return the interval's record.
+
+        ``mag_limit`` (one value or one per sensor) overrides the configured limiting magnitudes
+        for this interval (a brighter sky: the paper's 24 h schedule, or a sky-background model).
+        """
+        n_steps = seconds / self.dt
+        if not (np.isfinite(n_steps) and n_steps > 0 and abs(n_steps - round(n_steps)) < 1e-6):
+            raise ValueError(f"seconds = {seconds!r} must be a positive whole number of IMU periods ({self.dt} s)")
+        n_steps = int(round(n_steps))
+        active = np.asarray(active_sensors, dtype=np.bool_)
+        if active.shape != (N_SENSORS,):
+            raise ValueError(f"active_sensors must give {N_SENSORS} booleans (sensors I, II, III), got {active_sensors!r}")
+        mags = self.sensors.mag_limit if mag_limit is None else np.broadcast_to(
+            np.asarray(mag_limit, dtype=float), (N_SENSORS,)).copy()
+        if np.any(~np.isfinite(mags)) or np.any(mags > self.sensors.catalog.mag_limit):
+            raise ValueError(f"mag_limit {mag_limit!r} must be finite and no fainter than the catalogue's cut "
+                             f"{self.sensors.catalog.mag_limit}")
+        n_rows = (self._sub[0] + n_steps) // self.update_every
+        rows = np.zeros((n_rows, R_SIZE))
+        s = self.sensors
+        cfg = self.config
+        written = advance_kernel(
+            n_steps, self.dt, self.update_every, MODE_CODE[self.mode], cfg.plan.A0_deg * DEG,
+            *self._seg, cfg.plan.speed_mps,
+            self.truth, self.hist_true, self.C_ins, self.vel_ins, self.pos_ins, self.hist_ins,
+            self.eps_hat, self.nabla_hat, self.x, self.P, self.Phi_acc, self._sub,
+            self.eps, self.nabla, cfg.imu.gyro_noise, cfg.imu.accel_noise, self.q_gyro, self.q_accel,
+            self._rng_imu, s.index, s.C_b_s, s.tan_half_fov, np.ascontiguousarray(mags), active,
+            s.sigma, self._rng_star, *self._refr, self._star_r2,
+            cfg.altimeter.noise_m, cfg.altimeter.bias_m, self._alt_r2, self._rng_alt,
+            cfg.navigator.vertical_accel_psd, rows)
+        assert written == n_rows
+        record = _to_record(rows)
+        self._records.append(record)
+        return record
+
+    def history(self) -> FlightRecord:
+        """Every row so far."""
+        return FlightRecord.concatenate(self._records) if self._records else _to_record(np.zeros((0, R_SIZE)))
+
+
+__all__ = ["FlightConfig", "FlightRecord", "Flight", "advance_kernel"]

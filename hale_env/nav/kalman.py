@@ -1,0 +1,502 @@
+"""The 15-state error-state Kalman filter of paper Sec. 4 (SPEC 2.5, eqs. 38-46; A15, A17, A18).
+
+State (eq. 38), in this order (the ``IDX_*`` / ``SL_*`` constants below)::
+
+    0-2   dv = [dvE, dvN, dvU]        velocity error, INS - true, m/s, in n (E-N-U)
+    3-5   Phi = [Phi_x, Phi_y, Phi_z] misalignment, rad: C_b^n(INS) = (I - [Phi x]) C_b^n(true),
+                                      the small rotation n -> computed n (SPEC eq. 37 note)
+    6-8   [dlat, dlon, dh]            position error, INS - true: rad, rad, m
+    9-11  eps = [eps_x, eps_y, eps_z] gyro drift, rad/s, in b
+    12-14 nabla = [nab_x, nab_y, nab_z] accelerometer bias, m/s^2, in b
+
+eps and nabla are the drift and bias still present in the IMU outputs the INS integrates
+(measured minus the INS's current compensation): the INS turns at w_ib^b + eps and senses
+f^b + nabla. That is the sign eq. 43 implies (+C_b^n nabla into dv, -C_b^n eps into Phi); the
+feedback adds their estimates to the INS's compensation.
+
+What is here (all ``numba.njit(cache=True)``, allocation-free, writing into ``*_out``/work arrays)
+--------------------------------------------------------------------------------------------------
+* :func:`F_matrix` the system matrix of eq. 40: F_N of SPEC 2.5 and F_S of eq. 43.
+* :func:`discretize` Phi = I + F T + F^2 T^2 / 2, and :func:`accumulate_transition`,
+  Phi <- (I + F dt) Phi at the IMU rate (exploits the fixed sparsity :data:`F_PATTERN` of F).
+* :func:`process_noise` Qd = G Q_c G^T T with G of eq. 41, and :func:`process_noise_trapezoid`
+  Qd = (Qd_rect + Phi Qd_rect Phi^T) / 2 (second order in F T instead of first).
+* :func:`propagate` P <- Phi P Phi^T + Qd, exactly symmetric, using the block structure
+  Phi = [[A, B], [0, I]] that constant bias states give.
+* :func:`joseph_update_scalar` and :func:`joseph_update` (vector measurement with full R).
+
+How F was checked
+-----------------
+Every element of F was re-derived from the strapdown equations in E-N-U (with Phi defined as
+above) and is tested against a central-difference linearisation of those equations
+(tests/test_kalman.py). The paper's F_N agrees with the derivation except:
+
+* F_N(2,1) (1-based). The paper prints -F(1,2) = -(2 w sin lat + vE tan lat/(R_N+h)); the derivation
+  gives -2 (w sin lat + vE tan lat/(R_N+h)) (SPEC A15): the velocity error enters both the
+  transport rate w_en and the velocity that it turns. We use the derived value; ``paper_F21=True``
+  gives the paper's. The difference is vE tan lat/(R_N+h), 7.9e-6 1/s at 60 m/s East and 40 deg.
+* Terms the paper (like most texts) neglects, all from the Earth model, which ``earth_terms=True``
+  adds (default False: the paper's F):
+    - the free-air gravity gradient in F(3,9): -dg/dh = +3.086e-6 1/s^2, against the paper's
+      -vN^2/(R_M+h)^2 - vE^2/(R_N+h)^2 ~ -1e-10. This is the vertical channel's instability; it
+      is first order in the vertical channel but the altimeter holds it.
+    - the latitude slope of normal gravity in F(3,7): -dg/dlat = -0.051 m/s^2/rad at 40 deg,
+      against the paper's -2 w vE sin lat = -5.6e-3 at 60 m/s East.
+    - the latitude slopes of R_M and R_N in column 7 (rows 1-8): dR/dlat times the R-part of
+      F(i,9), a correction of e^2-order to each 1/(R+h) term (0.02-0.4 % of F(2,7), F(5,7),
+      F(6,7), F(8,7); F(4,7) = -F(7,7) = vN dR_M/dlat/(R_M+h)^2 = 9.3e-8 1/s at 60 m/s North,
+      where the paper has 0). Physically negligible: below 3e-5 of the largest effect in its row.
+  With them F equals the numerical Jacobian to the accuracy of the central differences (1e-7
+  relative, 1e-6 on the smallest element); without them the differences are confined to column 7
+  and F(3,9).
+
+Discretisation and updates
+--------------------------
+The filter runs as SPEC 2.5 and A17 say: F at the IMU rate (0.1 s) accumulated into Phi, or F at
+the update epoch discretised over 0.5 s; P propagated and the measurements applied every 0.5 s;
+x reset to zero after the feedback (the caller's job). The Joseph form keeps P symmetric positive
+semi-definite for any gain; the scalar update is O(n^2). A vector measurement with a full
+(correlated) R is whitened by the Cholesky factor of R (R = L L^T: z' = L^-1 z, H' = L^-1 H,
+R' = I) and applied as m scalar updates, which equals the batch update exactly for a linear
+model. The sum of the normalised squared scalar innovations equals the batch
+NIS nu^T S^-1 nu.
+
+A measurement whose innovation variance h P h^T + r is not positive (or NaN), a negative r, or
+an R that is not positive definite raises ``ValueError``: it means P or R is broken, and a
+silently skipped update would hide that.
+
+Work arrays: :func:`scalar_work` (length 2 n) for the scalar update, :func:`update_work` for the
+vector one, a (n, n) array for :func:`propagate`. All arrays are float64 and C-contiguous.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..earth import OMEGA_IE, normal_gravity, radii
+
+# --- the state vector (eq. 38) ------------------------------------------------------------------
+N_STATES = 15
+IDX_VEL, IDX_ATT, IDX_POS, IDX_GYRO, IDX_ACCEL = 0, 3, 6, 9, 12
+IDX_LAT, IDX_LON, IDX_H = 6, 7, 8
+SL_VEL = slice(0, 3)
+SL_ATT = slice(3, 6)
+SL_POS = slice(6, 9)
+SL_GYRO = slice(9, 12)
+SL_ACCEL = slice(12, 15)
+STATE_NAMES = (
+    "dvE", "dvN", "dvU", "Phi_x", "Phi_y", "Phi_z", "dlat", "dlon", "dh",
+    "eps_x", "eps_y", "eps_z", "nabla_x", "nabla_y", "nabla_z",
+)
+
+
+def _pattern() -> np.ndarray:
+    cols = {
+        0: (0, 1, 2, 4, 5, 6, 8, 12, 13, 14),  # dvE: F(1,3) row has no Phi_x (f x Phi)
+        1: (0, 1, 2, 3, 5, 6, 8, 12, 13, 14),
+        2: (0, 1, 3, 4, 6, 8, 12, 13, 14),  # dvU: no dvU, no Phi_z
+        3: (1, 4, 5, 6, 8, 9, 10, 11),  # Phi_x: F(4,7) only with earth_terms
+        4: (0, 3, 5, 6, 8, 9, 10, 11),
+        5: (0, 3, 4, 6, 8, 9, 10, 11),
+        6: (1, 6, 8),  # dlat: F(7,7) only with earth_terms
+        7: (0, 6, 8),
+        8: (2,),
+    }
+    P = np.zeros((N_STATES, N_STATES), dtype=bool)
+    for r, cs in cols.items():
+        P[r, list(cs)] = True
+    return P
+
+
+F_PATTERN = _pattern()
+"""The entries F_matrix may set (either flag); every other entry of F is zero. Rows 9-14 are zero
+(constant drift and bias, eq. 40) and column 7 (dlon) is zero (nothing depends on longitude)."""
+
+# Steps of the central differences that give the Earth model's slopes for ``earth_terms``.
+# Relative accuracy ~1e-9 (truncation (1e-4)^2 against O(1) curvature; rounding 1e-11).
+_DLAT = 1e-4  # rad
+_DH = 1000.0  # m (normal gravity is linear in h)
+
+
+# --- the system matrix (eqs. 39-43) -------------------------------------------------------------
+
+
+@njit(cache=True)
+def F_matrix(pos, vel, f_n, C_b_n, F_out, paper_F21=False, earth_terms=False):
+    """F_out = F (15 x 15) of eq. 40 at the INS state: F_N of SPEC 2.5 and F_S of eq. 43.
+
+    pos = [lat, lon, h] (rad, rad, m), vel = [vE, vN, vU] (m/s), f_n = C_b^n f^b = [fE, fN, fU]
+    (m/s^2), C_b_n the INS attitude. Comments give the 1-based F(i,j) of SPEC 2.5.
+
+    paper_F21: use the paper's F(2,1) = -F(1,2) instead of the derived (standard) value
+    -2 (w sin lat + vE tan lat/(R_N+h)) (SPEC A15).
+    earth_terms: add the Earth-model slopes the paper neglects (module docstring): -dg/dh in
+    F(3,9), -dg/dlat in F(3,7), dR_M/dlat and dR_N/dlat in column 7.
+    """
+    lat, h = pos[0], pos[2]
+    vE, vN, vU = vel[0], vel[1], vel[2]
+    fE, fN, fU = f_n[0], f_n[1], f_n[2]
+    R_M, R_N = radii(lat)
+    RMh = R_M + h
+    RNh = R_N + h
+    RMh2 = RMh * RMh
+    RNh2 = RNh * RNh
+    s = math.sin(lat)
+    c = math.cos(lat)
+    t = s / c
+    sec = 1.0 / c
+    sec2 = sec * sec
+    w = OMEGA_IE
+    for i in range(N_STATES):
+        for j in range(N_STATES):
+            F_out[i, j] = 0.0
+
+    # velocity rows: dv_dot = f^n x Phi - (2 w_ie + w_en) x dv - (2 dw_ie + dw_en) x v + C_b^n nabla
+    F_out[0, 0] = (vN * t - vU) / RNh  # F(1,1)
+    F_out[0, 1] = 2.0 * w * s + vE * t / RNh  # F(1,2)
+    F_out[0, 2] = -(2.0 * w * c + vE / RNh)  # F(1,3)
+    F_out[0, 4] = -fU  # F(1,5)
+    F_out[0, 5] = fN  # F(1,6)
+    F_out[0, 6] = 2.0 * w * (vU * s + vN * c) + vE * vN * sec2 / RNh  # F(1,7)
+    F_out[0, 8] = (vE * vU - vE * vN * t) / RNh2  # F(1,9)
+    if paper_F21:
+        F_out[1, 0] = -(2.0 * w * s + vE * t / RNh)  # F(2,1) as printed in the paper
+    else:
+        # F(2,1), derived (SPEC A15): dvE enters w_en,U (vE tan/(R_N+h)) and the turned velocity
+        F_out[1, 0] = -2.0 * (w * s + vE * t / RNh)
+    F_out[1, 1] = -vU / RMh  # F(2,2)
+    F_out[1, 2] = -vN / RMh  # F(2,3)
+    F_out[1, 3] = fU  # F(2,4)
+    F_out[1, 5] = -fE  # F(2,6)
+    F_out[1, 6] = -(2.0 * w * vE * c + vE * vE * sec2 / RNh)  # F(2,7)
+    F_out[1, 8] = vN * vU / RMh2 + vE * vE * t / RNh2  # F(2,9)
+    F_out[2, 0] = 2.0 * w * c + 2.0 * vE / RNh  # F(3,1)
+    F_out[2, 1] = 2.0 * vN / RMh  # F(3,2)
+    F_out[2, 3] = -fN  # F(3,4)
+    F_out[2, 4] = fE  # F(3,5)
+    F_out[2, 6] = -2.0 * w * vE * s  # F(3,7)
+    F_out[2, 8] = -vN * vN / RMh2 - vE * vE / RNh2  # F(3,9)
+
+    # attitude rows: Phi_dot = -w_in x Phi + dw_in - C_b^n eps
+    w_in_y = w * c + vE / RNh
+    w_in_z = w * s + vE * t / RNh
+    F_out[3, 1] = -1.0 / RMh  # F(4,2)
+    F_out[3, 4] = w_in_z  # F(4,5)
+    F_out[3, 5] = -w_in_y  # F(4,6)
+    F_out[3, 8] = vN / RMh2  # F(4,9)
+    F_out[4, 0] = 1.0 / RNh  # F(5,1)
+    F_out[4, 3] = -w_in_z  # F(5,4)
+    F_out[4, 5] = -vN / RMh  # F(5,6)
+    F_out[4, 6] = -w * s  # F(5,7)
+    F_out[4, 8] = -vE / RNh2  # F(5,9)
+    F_out[5, 0] = t / RNh  # F(6,1)
+    F_out[5, 3] = w_in_y  # F(6,4)
+    F_out[5, 4] = vN / RMh  # F(6,5)
+    F_out[5, 6] = w * c + vE * sec2 / RNh  # F(6,7)
+    F_out[5, 8] = -vE * t / RNh2  # F(6,9)
+
+    # position rows: lat_dot = vN/(R_M+h), lon_dot = vE sec(lat)/(R_N+h), h_dot = vU
+    F_out[6, 1] = 1.0 / RMh  # F(7,2)
+    F_out[6, 8] = -vN / RMh2  # F(7,9)
+    F_out[7, 0] = sec / RNh  # F(8,1)
+    F_out[7, 6] = vE * t * sec / RNh  # F(8,7)
+    F_out[7, 8] = -vE * sec / RNh2  # F(8,9)
+    F_out[8, 2] = 1.0  # F(9,3)
+
+    # F_S (eq. 43): +C_b^n into the velocity rows (nabla), -C_b^n into the attitude rows (eps)
+    for i in range(3):
+        for j in range(3):
+            F_out[i, IDX_ACCEL + j] = C_b_n[i, j]
+            F_out[IDX_ATT + i, IDX_GYRO + j] = -C_b_n[i, j]
+
+    if earth_terms:
+        # A term X/(R+h)^p has d/dlat = (d/dh) dR/dlat, so each column-7 correction is the R_M- and
+        # R_N-parts of F(i,9) times dR_M/dlat and dR_N/dlat.
+        R_Mp, R_Np = radii(lat + _DLAT)
+        R_Mm, R_Nm = radii(lat - _DLAT)
+        dRM = (R_Mp - R_Mm) / (2.0 * _DLAT)
+        dRN = (R_Np - R_Nm) / (2.0 * _DLAT)
+        dg_dlat = (normal_gravity(lat + _DLAT, h) - normal_gravity(lat - _DLAT, h)) / (2.0 * _DLAT)
+        dg_dh = (normal_gravity(lat, h + _DH) - normal_gravity(lat, h - _DH)) / (2.0 * _DH)
+        F_out[0, 6] += (vE * vU - vE * vN * t) / RNh2 * dRN
+        F_out[1, 6] += vN * vU / RMh2 * dRM + vE * vE * t / RNh2 * dRN
+        F_out[2, 6] += -vN * vN / RMh2 * dRM - vE * vE / RNh2 * dRN - dg_dlat  # g_n = [0, 0, -g]
+        F_out[2, 8] += -dg_dh
+        F_out[3, 6] += vN / RMh2 * dRM
+        F_out[4, 6] += -vE / RNh2 * dRN
+        F_out[5, 6] += -vE * t / RNh2 * dRN
+        F_out[6, 6] += -vN / RMh2 * dRM
+        F_out[7, 6] += -vE * sec / RNh2 * dRN
+
+
+# --- discretisation ------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def discretize(F, T, Phi_out):
+    """Phi_out = I + F T + F^2 T^2 / 2 (Phi_out must not be F). Zero entries of F are skipped."""
+    n = F.shape[0]
+    for i in range(n):
+        for j in range(n):
+            Phi_out[i, j] = F[i, j] * T
+        Phi_out[i, i] += 1.0
+    half_T2 = 0.5 * T * T
+    for i in range(n):
+        for k in range(n):
+            a = F[i, k]
+            if a != 0.0:
+                a *= half_T2
+                for j in range(n):
+                    Phi_out[i, j] += a * F[k, j]
+
+
+@njit(cache=True)
+def accumulate_transition(Phi_acc, F, dt):
+    """Phi_acc <- (I + F dt) Phi_acc, in place: one IMU step of the transition matrix.
+
+    Reads only the entries of F in :data:`F_PATTERN` (the structure F_matrix produces: rows 9-14
+    zero, the F_N and F_S pattern of eq. 40), 60 multiply-adds per column instead of 225; Phi_acc
+    may be any matrix. Start from the identity at each update epoch.
+    """
+    for j in range(Phi_acc.shape[1]):
+        v0, v1, v2 = Phi_acc[0, j], Phi_acc[1, j], Phi_acc[2, j]
+        a0, a1, a2 = Phi_acc[3, j], Phi_acc[4, j], Phi_acc[5, j]
+        p0, p2 = Phi_acc[6, j], Phi_acc[8, j]  # dlon (row 7) drives nothing
+        e0, e1, e2 = Phi_acc[9, j], Phi_acc[10, j], Phi_acc[11, j]
+        b0, b1, b2 = Phi_acc[12, j], Phi_acc[13, j], Phi_acc[14, j]
+        d0 = (F[0, 0] * v0 + F[0, 1] * v1 + F[0, 2] * v2 + F[0, 4] * a1 + F[0, 5] * a2
+              + F[0, 6] * p0 + F[0, 8] * p2 + F[0, 12] * b0 + F[0, 13] * b1 + F[0, 14] * b2)
+        d1 = (F[1, 0] * v0 + F[1, 1] * v1 + F[1, 2] * v2 + F[1, 3] * a0 + F[1, 5] * a2
+              + F[1, 6] * p0 + F[1, 8] * p2 + F[1, 12] * b0 + F[1, 13] * b1 + F[1, 14] * b2)
+        d2 = (F[2, 0] * v0 + F[2, 1] * v1 + F[2, 3] * a0 + F[2, 4] * a1
+              + F[2, 6] * p0 + F[2, 8] * p2 + F[2, 12] * b0 + F[2, 13] * b1 + F[2, 14] * b2)
+        d3 = (F[3, 1] * v1 + F[3, 4] * a1 + F[3, 5] * a2 + F[3, 6] * p0 + F[3, 8] * p2
+              + F[3, 9] * e0 + F[3, 10] * e1 + F[3, 11] * e2)
+        d4 = (F[4, 0] * v0 + F[4, 3] * a0 + F[4, 5] * a2 + F[4, 6] * p0 + F[4, 8] * p2
+              + F[4, 9] * e0 + F[4, 10] * e1 + F[4, 11] * e2)
+        d5 = (F[5, 0] * v0 + F[5, 3] * a0 + F[5, 4] * a1 + F[5, 6] * p0 + F[5, 8] * p2
+              + F[5, 9] * e0 + F[5, 10] * e1 + F[5, 11] * e2)
+        d6 = F[6, 1] * v1 + F[6, 6] * p0 + F[6, 8] * p2
+        d7 = F[7, 0] * v0 + F[7, 6] * p0 + F[7, 8] * p2
+        d8 = F[8, 2] * v2
+        Phi_acc[0, j] = v0 + dt * d0
+        Phi_acc[1, j] = v1 + dt * d1
+        Phi_acc[2, j] = v2 + dt * d2
+        Phi_acc[3, j] = a0 + dt * d3
+        Phi_acc[4, j] = a1 + dt * d4
+        Phi_acc[5, j] = a2 + dt * d5
+        Phi_acc[6, j] = p0 + dt * d6
+        Phi_acc[7, j] += dt * d7
+        Phi_acc[8, j] = p2 + dt * d8
+
+
+# --- process noise (eqs. 39, 41, 42; A17) --------------------------------------------------------
+
+
+@njit(cache=True)
+def process_noise(C_b_n, q_gyro, q_accel, T, Qd_out):
+    """Qd_out = G Q_c G^T T, with G of eq. 41 and Q_c = diag(q_gyro x3, q_accel x3).
+
+    q_gyro (rad^2/s) and q_accel (m^2/s^3) are the white-noise PSDs per axis; for A17's per-sample
+    sigmas at the IMU period dt, q = sigma^2 dt. The accelerometer noise enters the velocity rows
+    through C_b^n and minus the gyro noise the attitude rows; the two blocks are uncorrelated, and
+    with isotropic PSDs each block is q T C_b^n C_n^b = q T I.
+    """
+    n = Qd_out.shape[0]
+    for i in range(n):
+        for j in range(n):
+            Qd_out[i, j] = 0.0
+    for i in range(3):
+        for j in range(3):
+            CCt = C_b_n[i, 0] * C_b_n[j, 0] + C_b_n[i, 1] * C_b_n[j, 1] + C_b_n[i, 2] * C_b_n[j, 2]
+            Qd_out[IDX_VEL + i, IDX_VEL + j] = q_accel * T * CCt
+            Qd_out[IDX_ATT + i, IDX_ATT + j] = q_gyro * T * CCt
+
+
+# --- covariance propagation ----------------------------------------------------------------------
+
+
+@njit(cache=True)
+def propagate(P, Phi, Qd, work):
+    """P <- Phi P Phi^T + Qd in place, exactly symmetric (upper triangle computed and mirrored).
+
+    P and Qd must be symmetric; work is an (n, n) scratch array. When the trailing rows of Phi
+    are identity rows (constant bias states: Phi = [[A, B], [0, I]], as every Phi of this module),
+    only the leading block is multiplied: 2 700 multiply-adds instead of 5 175 for n = 15.
+    """
+    n = P.shape[0]
+    # m: rows m..n-1 of Phi are identity rows
+    m = n
+    while m > 0:
+        r = m - 1
+        ok = True
+        for k in range(n):
+            if Phi[r, k] != (1.0 if k == r else 0.0):
+                ok = False
+                break
+        if not ok:
+            break
+        m -= 1
+    # work[:m] = Phi[:m] P; rows >= m of Phi P are the rows of P
+    for i in range(m):
+        for j in range(n):
+            work[i, j] = 0.0
+        for k in range(n):
+            a = Phi[i, k]
+            if a != 0.0:
+                for j in range(n):
+                    work[i, j] += a * P[k, j]
+    # (Phi P Phi^T)[i, j]: for j >= m it is (Phi P)[i, j]; for i, j >= m it is P[i, j]
+    for i in range(m):
+        for j in range(m, n):
+            v = work[i, j] + Qd[i, j]
+            P[i, j] = v
+            P[j, i] = v
+    for i in range(m, n):
+        for j in range(i, n):
+            v = P[i, j] + Qd[i, j]
+            P[i, j] = v
+            P[j, i] = v
+    for i in range(m):
+        for j in range(i, m):
+            acc = 0.0
+            for k in range(n):
+                acc += work[i, k] * Phi[j, k]
+            v = acc + Qd[i, j]
+            P[i, j] = v
+            P[j, i] = v
+
+
+@njit(cache=True)
+def process_noise_trapezoid(Phi, Qd_rect, Qd_out, work):
+    """Qd_out = (Qd_rect + Phi Qd_rect Phi^T) / 2: the trapezoid rule for the integral
+    int_0^T Phi(s) G Q_c G^T Phi(s)^T ds, whose rectangle value is Qd_rect = G Q_c G^T T
+    (:func:`process_noise`). Second order in F T; the rectangle is first order."""
+    n = Qd_out.shape[0]
+    for i in range(n):
+        for j in range(n):
+            Qd_out[i, j] = Qd_rect[i, j]
+    propagate(Qd_out, Phi, Qd_rect, work)
+    for i in range(n):
+        for j in range(n):
+            Qd_out[i, j] *= 0.5
+
+
+# --- measurement updates (eqs. 44-46) -----------------------------------------------------------
+
+
+@njit(cache=True)
+def joseph_update_scalar(x, P, h, z, r, work):
+    """The update by one scalar measurement z = h . x + v, var(v) = r, in place on x and P.
+
+    Joseph form P <- (I - K h) P (I - K h)^T + r K K^T, with K = P h / s, written element by
+    element as P - K u^T - u K^T + s K K^T (u = P h, s = h P h + r): O(n^2), symmetric by
+    construction. Zero entries of h are skipped (h is usually sparse). work: at least 2 n.
+
+    Returns (innovation z - h . x, its variance s), for NIS and gating. Raises ValueError when
+    r < 0 or s is not positive.
+    """
+    n = x.shape[0]
+    u = work[:n]
+    K = work[n:2 * n]
+    for i in range(n):
+        u[i] = 0.0
+    hx = 0.0
+    for k in range(n):
+        hk = h[k]
+        if hk != 0.0:
+            hx += hk * x[k]
+            for i in range(n):
+                u[i] += P[k, i] * hk  # P symmetric: row k is column k
+    hu = 0.0
+    for k in range(n):
+        hu += h[k] * u[k]
+    if not r >= 0.0:
+        raise ValueError("joseph_update_scalar: the measurement variance r is negative or NaN")
+    s = hu + r
+    if not s > 0.0:
+        raise ValueError("joseph_update_scalar: the innovation variance h P h^T + r is not positive "
+                         "(P is not positive semi-definite, or r = 0 for a direction P does not know)")
+    innov = z - hx
+    for i in range(n):
+        K[i] = u[i] / s
+        x[i] += K[i] * innov
+    for i in range(n):
+        Ki, ui = K[i], u[i]
+        for j in range(i, n):
+            v = P[i, j] - Ki * u[j] - ui * K[j] + s * Ki * K[j]
+            P[i, j] = v
+            P[j, i] = v
+    return innov, s
+
+
+@njit(cache=True)
+def joseph_update(x, P, H, z, R, L, Hz, work):
+    """The update by a vector measurement z = H x + v, cov(v) = R (full, m x m), in place.
+
+    R = L L^T (Cholesky, into L: m x m) whitens it: L^-1 [H | z] goes into Hz (m x (n+1)), and
+    the m whitened rows, each of unit variance and independent, are applied by
+    :func:`joseph_update_scalar` (work: at least 2 n). For a linear model this equals the batch
+    update K = P H^T S^-1 exactly. Uses the lower triangle of R.
+
+    Returns the NIS nu^T S^-1 nu of the batch innovation nu = z - H x, S = H P H^T + R (the sum
+    of the sequential normalised squared innovations). Raises ValueError when R is not positive
+    definite or an innovation variance is not positive.
+    """
+    m = H.shape[0]
+    n = H.shape[1]
+    for j in range(m):
+        d = R[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            raise ValueError("joseph_update: R is not positive definite")
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, m):
+            a = R[i, j]
+            for k in range(j):
+                a -= L[i, k] * L[j, k]
+            L[i, j] = a / L[j, j]
+        for i in range(j):
+            L[i, j] = 0.0
+    for i in range(m):
+        for c in range(n):
+            Hz[i, c] = H[i, c]
+        Hz[i, n] = z[i]
+        for k in range(i):
+            a = L[i, k]
+            if a != 0.0:
+                for c in range(n + 1):
+                    Hz[i, c] -= a * Hz[k, c]
+        inv = 1.0 / L[i, i]
+        for c in range(n + 1):
+            Hz[i, c] *= inv
+    nis = 0.0
+    for i in range(m):
+        innov, s = joseph_update_scalar(x, P, Hz[i, :n], Hz[i, n], 1.0, work)
+        nis += innov * innov / s
+    return nis
+
+
+# --- work arrays (allocate once per flight, outside the hot loop) -------------------------------
+
+
+def scalar_work(n: int = N_STATES) -> np.ndarray:
+    """The work array of :func:`joseph_update_scalar`."""
+    return np.empty(2 * n)
+
+
+def update_work(m: int, n: int = N_STATES) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(L, Hz, work) for :func:`joseph_update` with an m-row measurement."""
+    return np.empty((m, m)), np.empty((m, n + 1)), np.empty(2 * n)
+
+
+__all__ = [
+    "N_STATES", "IDX_VEL", "IDX_ATT", "IDX_POS", "IDX_GYRO", "IDX_ACCEL", "IDX_LAT", "IDX_LON", "IDX_H",
+    "SL_VEL", "SL_ATT", "SL_POS", "SL_GYRO", "SL_ACCEL", "STATE_NAMES", "F_PATTERN",
+    "F_matrix", "discretize", "accumulate_transition", "process_noise", "process_noise_trapezoid",
+    "propagate", "joseph_update_scalar", "joseph_update", "scalar_work", "update_work",
+]

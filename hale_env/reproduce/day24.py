@@ -1,0 +1,111 @@
+"""Sec. 5.3.3 (Fig. 23): 24 hours as six 4 h cycles with the limiting magnitude falling from
+8.0 to 6.5 (8.0, 7.7, 7.4, 7.1, 6.8, 6.5), refraction corrected.
+
+Reports the position RMSE of each hour, the largest attitude error, the mean stars seen; the
+paper claims every hourly position RMSE below 1.5 km and the attitude error within 70".
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from ..flight import Flight, FlightConfig, FlightRecord
+from .common import Options, figure_path, format_table, pyplot, write_json
+
+CYCLE_MAGNITUDES = (8.0, 7.7, 7.4, 7.1, 6.8, 6.5)
+HOURS = 24
+PAPER = {"hourly_position_rmse_m_below": 1500.0, "attitude_error_arcsec_within": 70.0}
+
+
+def fly_day(seed: int, sensors=None, progress=None) -> tuple[FlightRecord, Flight]:
+    cfg = FlightConfig.from_dict({"plan": {"cycles": len(CYCLE_MAGNITUDES)}})
+    flight = Flight(cfg, seed=seed, sensors=sensors)
+    for hour in range(HOURS):
+        flight.advance(3600.0, mag_limit=CYCLE_MAGNITUDES[hour // 4])
+        if progress is not None:
+            progress.update()
+    return flight.history(), flight
+
+
+def hourly(record: FlightRecord) -> dict:
+    pos, stars, att = [], [], []
+    for h in range(HOURS):
+        w = record.window(3600.0 * h, 3600.0 * (h + 1))
+        pos.append(float(np.sqrt(np.mean(w.horizontal_error_m**2))))
+        stars.append(float(w.stars.mean()))
+        att.append(float(np.abs(w.attitude_error_arcsec).max()))
+    return {"hourly_position_rmse_m": pos, "hourly_mean_stars_per_sensor": stars, "hourly_max_attitude_error_arcsec": att,
+            "max_attitude_error_arcsec": float(np.abs(record.attitude_error_arcsec).max()),
+            "covariance_ok": bool(record.covariance_ok.all()),
+            "finite": bool(np.isfinite(record.horizontal_error_m).all() and np.isfinite(record.attitude_error_arcsec).all())}
+
+
+def plot(path, record: FlightRecord, summary: dict) -> None:
+    plt = pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(11, 9), sharex=True)
+    hours = np.arange(HOURS) + 0.5
+    axes[0].bar(hours, summary["hourly_position_rmse_m"], width=0.8, color="C0", label="ours (mean over seeds)")
+    if summary.get("spread") is not None:
+        axes[0].errorbar(hours, summary["hourly_position_rmse_m"], yerr=summary["spread"]["hourly_position_rmse_m"],
+                         fmt="none", ecolor="k", capsize=2, label="sd over seeds")
+    axes[0].axhline(1500.0, color="C3", ls="--", label="paper's bound, 1.5 km")
+    axes[0].set_yscale("log")
+    axes[0].set_ylabel("hourly position RMSE (m)")
+    axes[0].legend(fontsize=8)
+    t = record.t / 3600.0
+    for j, name in enumerate(("pitch", "roll", "yaw")):
+        axes[1].plot(t, record.attitude_error_arcsec[:, j], lw=0.4, label=name)
+    axes[1].axhline(70, color="C3", ls="--", lw=0.8)
+    axes[1].axhline(-70, color="C3", ls="--", lw=0.8, label="paper's bound, 70\"")
+    axes[1].set_ylabel("attitude error (arcsec)")
+    axes[1].legend(fontsize=8, ncol=4)
+    axes[2].plot(hours, summary["hourly_mean_stars_per_sensor"], "o-")
+    for c, M in enumerate(CYCLE_MAGNITUDES):
+        axes[2].text(4 * c + 2, max(summary["hourly_mean_stars_per_sensor"]) * 0.95, f"M = {M}", ha="center")
+    axes[2].set_ylabel("mean stars per sensor")
+    axes[2].set_xlabel("time (h)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.suptitle("Fig. 23: 24 h, six cycles with M = 8.0 ... 6.5 (refraction corrected)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def run(opts: Options) -> dict:
+    runs = opts.runs or 1
+    seeds = list(range(opts.seed, opts.seed + runs))
+    bar = tqdm(total=runs * HOURS, disable=not opts.progress, desc="24 h flight (hours)", leave=False)
+    per_seed, first, sensors = [], None, None
+    for seed in seeds:
+        record, flight = fly_day(seed, sensors, bar)
+        sensors = flight.sensors
+        per_seed.append(hourly(record))
+        first = first or record
+    bar.close()
+    keys = ("hourly_position_rmse_m", "hourly_mean_stars_per_sensor", "hourly_max_attitude_error_arcsec")
+    summary = {k: np.mean([s[k] for s in per_seed], axis=0).tolist() for k in keys}
+    summary["spread"] = ({k: np.std([s[k] for s in per_seed], axis=0, ddof=1).tolist() for k in keys}
+                         if runs > 1 else None)
+    summary["max_attitude_error_arcsec"] = max(s["max_attitude_error_arcsec"] for s in per_seed)
+    summary["max_hourly_position_rmse_m"] = max(max(s["hourly_position_rmse_m"]) for s in per_seed)
+    summary["covariance_ok"] = all(s["covariance_ok"] for s in per_seed)
+    summary["finite"] = all(s["finite"] for s in per_seed)
+    result = {"seeds": seeds, "cycle_magnitudes": list(CYCLE_MAGNITUDES), "paper": PAPER, **summary,
+              "per_seed": per_seed}
+    print(f"Fig. 23: 24 h, refraction corrected, {runs} seed(s): hourly position RMSE (m) and mean stars per sensor")
+    rows = [[h + 1, CYCLE_MAGNITUDES[h // 4], summary["hourly_position_rmse_m"][h],
+             summary["hourly_mean_stars_per_sensor"][h], summary["hourly_max_attitude_error_arcsec"][h]]
+            for h in range(HOURS)]
+    print(format_table(["hour", "M", "pos RMSE m", "stars/sensor", "max att err \""], rows))
+    print(f"largest hourly position RMSE {summary['max_hourly_position_rmse_m']:.0f} m (paper: < 1500 m); "
+          f"largest attitude error {summary['max_attitude_error_arcsec']:.1f}\" (paper: < 70\"); "
+          f"covariance symmetric positive definite throughout: {summary['covariance_ok']}; no NaN: {summary['finite']}")
+    path = write_json(result, "day24", opts)
+    print(f"wrote {path}")
+    if opts.plot:
+        png = figure_path("day24", opts)
+        plot(png, first, summary)
+        print(f"wrote {png}")
+    return result
