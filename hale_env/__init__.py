@@ -8,3 +8,5 @@ Layers (each imports only those above it): physical models (:mod:`hale_env.rotat
 """
 
 __version__ = "0.1.0"
+
+from . import envs as _envs  # noqa: E402,F401  (registers the Gymnasium ids)

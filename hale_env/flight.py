@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Sequence
+from typing import Literal, Sequence
 
 import numpy as np
 from numba import njit
@@ -41,9 +41,12 @@ from .nav.sins import HIST_SIZE, init_history, shift_history, sins_step
 from .rotation import (C_e_n_kernel, C_i_e_kernel, C_n_b_from_euler, euler_from_C_n_b_kernel, rotvec_to_dcm_kernel)
 from .sim.imu import AltimeterConfig, IMUConfig, draw_imu_biases, process_noise_psd
 from .sim.star_sensor import N_SENSORS, StarSensorConfig, StarSensors, observe_kernel, perturb_direction_kernel
+from .sim.sensor_sky import SK_EXCLUDED, SK_IN_MOON, SK_IN_SUN, SK_LOW, SK_MAG, SK_SIZE, ExclusionConfig, sensor_sky_kernel
 from .sim.trajectory import (S_EULER, S_POS, S_T, S_VEL, TRUTH_SIZE, FlightPlanConfig, segment_index, segment_table,
                              truth_C_b_n, truth_imu_step, truth_init)
-from .units import ARCSEC, DEG
+from .sky.background import SkyBackgroundConfig, params as background_params
+from .sky.ephemeris import Ephemeris, aircraft_position_i, moon_direction_from, sun_moon_at
+from .units import ARCSEC, DEG, G0
 
 MAX_STARS = 256  # stars per update, all sensors; far above the ~25 at M = 8.0
 
@@ -56,7 +59,58 @@ class FlightConfig(StrictModel):
     imu: IMUConfig = Field(default_factory=IMUConfig)
     altimeter: AltimeterConfig = Field(default_factory=AltimeterConfig)
     navigator: NavigatorConfig = Field(default_factory=NavigatorConfig)
+    exclusion: ExclusionConfig = Field(default_factory=ExclusionConfig)
+    sky_model: Literal["fixed", "background"] = Field(
+        "fixed", description="limiting magnitudes: fixed (the sensors' own, or advance's mag_limit) or from the "
+                             "sky-background model (needs an ephemeris)")
+    sky_background: SkyBackgroundConfig = Field(default_factory=SkyBackgroundConfig)
     catalog_epoch_jyear: float = Field(2025.0, ge=1900.0, le=2200.0, description="epoch of the star positions")
+
+
+@dataclass(frozen=True)
+class Guidance:
+    """A command for the truth's autopilot: fly ``heading_deg`` at ``altitude_m`` as coordinated
+    manoeuvres (bank at most ``bank_max_deg``, pitch at most ``pitch_max_deg``, roll and pitch
+    rates limited), optionally weaving: the heading command alternates by +-``weave_amplitude_deg``
+    every half ``weave_period_s``. Heading rate command ``k_psi`` times the heading error, climb
+    rate ``k_h`` times the altitude error, both limited."""
+
+    heading_deg: float
+    altitude_m: float
+    weave_amplitude_deg: float = 0.0
+    weave_period_s: float = 240.0
+    weave_t0_s: float = 0.0
+    bank_max_deg: float = 10.0
+    pitch_max_deg: float = 2.0
+    roll_rate_deg_s: float = 1.0
+    pitch_rate_deg_s: float = 0.1
+    k_psi: float = 0.05
+    k_h: float = 1.0 / 60.0
+
+    def vector(self) -> np.ndarray:
+        for name in ("bank_max_deg", "pitch_max_deg", "roll_rate_deg_s", "pitch_rate_deg_s", "k_psi", "k_h",
+                     "weave_period_s"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"Guidance.{name} = {value!r} must be positive")
+        if not 0.0 < self.bank_max_deg < 60.0 or not 0.0 < self.pitch_max_deg < 20.0:
+            raise ValueError("Guidance: bank_max_deg must be in (0, 60) and pitch_max_deg in (0, 20)")
+        if not np.isfinite(self.heading_deg) or not (0.0 <= self.altitude_m <= 25000.0):
+            raise ValueError(f"Guidance: heading_deg must be finite and altitude_m within 0-25000 m, got "
+                             f"{self.heading_deg!r}, {self.altitude_m!r}")
+        g = np.zeros(G_SIZE)
+        g[G_PSI] = self.heading_deg * DEG
+        g[G_H] = self.altitude_m
+        g[G_WEAVE_AMP] = self.weave_amplitude_deg * DEG
+        g[G_WEAVE_PERIOD] = self.weave_period_s
+        g[G_WEAVE_T0] = self.weave_t0_s
+        g[G_BANK_MAX] = self.bank_max_deg * DEG
+        g[G_PITCH_MAX] = self.pitch_max_deg * DEG
+        g[G_ROLL_RATE] = self.roll_rate_deg_s * DEG
+        g[G_PITCH_RATE] = self.pitch_rate_deg_s * DEG
+        g[G_K_PSI] = self.k_psi
+        g[G_K_H] = self.k_h
+        return g
 
 
 @dataclass
@@ -70,7 +124,8 @@ class FlightRecord:
     normalised innovation squared and the number of scalar star measurements; loss (n,): eq. 26
     with the updated INS attitude and zenith (0 without stars); sigma_position_m (n, 2) and
     sigma_attitude_arcsec (n, 3): the filter's 1-sigma; covariance_ok (n,): P symmetric and
-    positive definite after the update.
+    positive definite after the update; per sensor (n, 3): in_sun, in_moon, low_elevation (the
+    exclusion zones, from the true state), limiting_magnitude, sensor_on (commanded on).
     """
 
     t: np.ndarray
@@ -88,6 +143,11 @@ class FlightRecord:
     sigma_position_m: np.ndarray
     sigma_attitude_arcsec: np.ndarray
     covariance_ok: np.ndarray
+    in_sun: np.ndarray
+    in_moon: np.ndarray
+    low_elevation: np.ndarray
+    limiting_magnitude: np.ndarray
+    sensor_on: np.ndarray
 
     def __len__(self) -> int:
         return int(self.t.size)
@@ -116,7 +176,12 @@ class FlightRecord:
 # indices of the per-update record array written by the kernel
 R_T, R_ATT, R_VEL, R_POS, R_HOR, R_STARS, R_NEES_P, R_NEES_A, R_NIS, R_NMEAS, R_LOSS, R_SIG_P, R_SIG_A, R_OK = (
     0, 1, 4, 7, 10, 11, 14, 15, 16, 17, 18, 19, 21, 24)
-R_SIZE = 25
+R_IN_SUN, R_IN_MOON, R_LOW, R_MAG, R_ON = 25, 28, 31, 34, 37
+R_SIZE = 40
+
+# the guidance vector of the autopilot (guide_mode 1)
+G_PSI, G_H, G_WEAVE_AMP, G_WEAVE_PERIOD, G_WEAVE_T0, G_BANK_MAX, G_PITCH_MAX, G_ROLL_RATE, G_PITCH_RATE, G_K_PSI, G_K_H = range(11)
+G_SIZE = 11
 
 
 @njit(cache=True)
@@ -173,8 +238,28 @@ def _quadratic_inverse(P, start, m, e):
 
 
 @njit(cache=True)
+def autopilot(truth, guide, speed, dt):
+    """(bank target, pitch target) that steer the truth toward the commanded heading and altitude
+    as coordinated manoeuvres inside the limits of ``guide`` (see :class:`Guidance`)."""
+    psi_c = guide[G_PSI]
+    if guide[G_WEAVE_AMP] > 0.0 and guide[G_WEAVE_PERIOD] > 0.0:
+        phase = math.sin(2.0 * math.pi * (truth[S_T] - guide[G_WEAVE_T0]) / guide[G_WEAVE_PERIOD])
+        psi_c += guide[G_WEAVE_AMP] if phase >= 0.0 else -guide[G_WEAVE_AMP]
+    e = psi_c - truth[S_EULER]
+    e -= 2.0 * math.pi * math.floor(e / (2.0 * math.pi) + 0.5)
+    rate_max = G0 * math.tan(guide[G_BANK_MAX]) / speed
+    rate = min(max(guide[G_K_PSI] * e, -rate_max), rate_max)
+    bank = math.atan(speed * rate / G0)
+    climb_max = speed * math.sin(guide[G_PITCH_MAX])
+    climb = min(max(guide[G_K_H] * (guide[G_H] - truth[S_POS + 2]), -climb_max), climb_max)
+    pitch = math.asin(climb / speed)
+    return bank, pitch
+
+
+@njit(cache=True)
 def advance_kernel(n_steps, dt, update_every, mode, A0,
-                   seg_t, seg_bank, seg_pitch, seg_roll_rate, seg_pitch_rate, speed,
+                   seg_t, seg_bank, seg_pitch, seg_roll_rate, seg_pitch_rate, speed, guide_mode, guide,
+                   sky_on, eph_t, eph_sun, eph_moon, eph_frac, use_background, bg_params, excl_params,
                    truth, hist_true, C_ins, vel_ins, pos_ins, hist_ins, eps_hat, nabla_hat,
                    x, P, Phi_acc, sub_step,
                    eps, nabla, sigma_gyro, sigma_accel, q_gyro, q_accel, rng_imu,
@@ -220,16 +305,25 @@ def advance_kernel(n_steps, dt, update_every, mode, A0,
     phi = np.empty(3)
     e2 = np.empty(2)
     e3 = np.empty(3)
+    sun_i = np.zeros(3)
+    moon_r = np.zeros(3)
+    moon_dir = np.zeros(3)
+    r_air = np.empty(3)
+    sky = np.zeros((C_b_s.shape[0], SK_SIZE))
+    effective = np.empty(active.shape[0], dtype=np.bool_)
+    mags = np.empty(mag_limit.shape[0])
     n_rows = 0
-    any_active = False
-    for j in range(active.shape[0]):
-        any_active = any_active or active[j]
 
     for k in range(n_steps):
         # --- truth and IMU ------------------------------------------------------------------
-        i = segment_index(seg_t, truth[S_T] + 0.5 * dt)
-        truth_imu_step(truth, hist_true, seg_bank[i], seg_pitch[i], seg_roll_rate[i], seg_pitch_rate[i],
-                       speed, dt, dth, dv)
+        if guide_mode == 0:
+            i = segment_index(seg_t, truth[S_T] + 0.5 * dt)
+            truth_imu_step(truth, hist_true, seg_bank[i], seg_pitch[i], seg_roll_rate[i], seg_pitch_rate[i],
+                           speed, dt, dth, dv)
+        else:
+            bank_t, pitch_t = autopilot(truth, guide, speed, dt)
+            truth_imu_step(truth, hist_true, bank_t, pitch_t, guide[G_ROLL_RATE], guide[G_PITCH_RATE],
+                           speed, dt, dth, dv)
         for a in range(3):
             dth[a] += (eps[a] + sigma_gyro * rng_imu.standard_normal() - eps_hat[a]) * dt
         for a in range(3):
@@ -274,11 +368,26 @@ def advance_kernel(n_steps, dt, update_every, mode, A0,
         n_star = 0
         n_meas = 0
         nis = 0.0
+        for j in range(C_b_s.shape[0]):
+            _matmul(C_b_s[j], C_ib_true, C_i_s[j])
+        # the sky the sensors face, from the true state: exclusion zones and limiting magnitudes
+        if sky_on:
+            sun_moon_at(eph_t, eph_sun, eph_moon, t, sun_i, moon_r)
+            frac = np.interp(t, eph_t, eph_frac)
+            aircraft_position_i(truth[S_POS], truth[S_POS + 1], truth[S_POS + 2], A, r_air)
+            moon_direction_from(moon_r, r_air, moon_dir)
+        else:
+            frac = 0.0
+        sensor_sky_kernel(C_i_s, zeta_i, sun_i, moon_dir, frac, truth[S_POS + 2], use_background, mag_limit,
+                          bg_params, excl_params, sky)
+        any_active = False
+        for j in range(active.shape[0]):
+            effective[j] = active[j] and sky[j, SK_EXCLUDED] < 0.5
+            mags[j] = sky[j, SK_MAG]
+            any_active = any_active or effective[j]
         if mode != 2 and any_active:
-            for j in range(C_b_s.shape[0]):
-                _matmul(C_b_s[j], C_ib_true, C_i_s[j])
             A_t, B_t = refraction_coefficients_kernel(truth[S_POS + 2], true_alpha_A, true_model)
-            n_star = observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A_t, B_t,
+            n_star = observe_kernel(index, C_i_s, tan_half_fov, mags, effective, zeta_i, A_t, B_t,
                                     cand, star_idx, sensor_id, u_a)
             n_star = min(n_star, MAX_STARS)
             for l in range(n_star):
@@ -384,6 +493,12 @@ def advance_kernel(n_steps, dt, update_every, mode, A0,
         for r in range(3):
             rec[R_SIG_A + r] = math.sqrt(max(P[IDX_ATT + r, IDX_ATT + r], 0.0))
         rec[R_OK] = 1.0 if _is_positive_definite(P, L) else 0.0
+        for j in range(C_b_s.shape[0]):
+            rec[R_IN_SUN + j] = sky[j, SK_IN_SUN]
+            rec[R_IN_MOON + j] = sky[j, SK_IN_MOON]
+            rec[R_LOW + j] = sky[j, SK_LOW]
+            rec[R_MAG + j] = sky[j, SK_MAG]
+            rec[R_ON + j] = 1.0 if active[j] else 0.0
         n_rows += 1
     return n_rows
 
@@ -405,6 +520,11 @@ def _to_record(rows: np.ndarray) -> FlightRecord:
         sigma_position_m=rows[:, R_SIG_P:R_SIG_P + 2].copy(),
         sigma_attitude_arcsec=rows[:, R_SIG_A:R_SIG_A + 3] / ARCSEC,
         covariance_ok=rows[:, R_OK] > 0.5,
+        in_sun=rows[:, R_IN_SUN:R_IN_SUN + 3] > 0.5,
+        in_moon=rows[:, R_IN_MOON:R_IN_MOON + 3] > 0.5,
+        low_elevation=rows[:, R_LOW:R_LOW + 3] > 0.5,
+        limiting_magnitude=rows[:, R_MAG:R_MAG + 3].copy(),
+        sensor_on=rows[:, R_ON:R_ON + 3] > 0.5,
     )
 
 
@@ -424,8 +544,21 @@ class Flight:
     ``seconds`` (a whole number of update intervals) and returns a :class:`FlightRecord`.
     """
 
-    def __init__(self, config: FlightConfig | None = None, seed: int = 0, sensors: StarSensors | None = None):
+    def __init__(self, config: FlightConfig | None = None, seed: int = 0, sensors: StarSensors | None = None,
+                 ephemeris: Ephemeris | None = None):
         self.config = cfg = config or FlightConfig()
+        if cfg.sky_model == "background" and ephemeris is None:
+            raise ValueError("sky_model = 'background' needs an ephemeris (hale_env.sky.ephemeris.compute_ephemeris)")
+        self.ephemeris = ephemeris
+        # the Earth's rotation angle at t0: the ephemeris's (the real sky of a date) or the plan's
+        self.A0 = float(ephemeris.A0) if ephemeris is not None else cfg.plan.A0_deg * DEG
+        if ephemeris is not None:
+            self._eph = (np.ascontiguousarray(ephemeris.t_s, dtype=float), np.ascontiguousarray(ephemeris.sun_i),
+                         np.ascontiguousarray(ephemeris.moon_r_i), np.ascontiguousarray(ephemeris.moon_illuminated_fraction))
+        else:
+            self._eph = (np.zeros(2), np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2))
+        self._bg = np.ascontiguousarray(background_params(cfg.sky_background))
+        self._excl = np.ascontiguousarray(cfg.exclusion.params())
         self.seed = int(seed)
         ss = np.random.SeedSequence(self.seed)
         s_imu, s_star, s_alt, s_init = ss.spawn(4)
@@ -494,11 +627,13 @@ class Flight:
         return float(self.truth[S_T])
 
     def advance(self, seconds: float, active_sensors: Sequence[bool] = (True, True, True),
-                mag_limit: float | Sequence[float] | None = None) -> FlightRecord:
+                mag_limit: float | Sequence[float] | None = None, guidance: Guidance | None = None) -> FlightRecord:
         """Fly ``seconds`` more with the given sensors on; return the interval's record.
 
         ``mag_limit`` (one value or one per sensor) overrides the configured limiting magnitudes
-        for this interval (a brighter sky: the paper's 24 h schedule, or a sky-background model).
+        for this interval (the paper's 24 h schedule); with ``sky_model = "background"`` it caps
+        the background model's. ``guidance`` hands the truth to the autopilot for the interval
+        (the environments' manoeuvres); without it the flight plan's segments are flown.
         """
         n_steps = seconds / self.dt
         if not (np.isfinite(n_steps) and n_steps > 0 and abs(n_steps - round(n_steps)) < 1e-6):
@@ -516,9 +651,11 @@ class Flight:
         rows = np.zeros((n_rows, R_SIZE))
         s = self.sensors
         cfg = self.config
+        guide = guidance.vector() if guidance is not None else np.zeros(G_SIZE)
         written = advance_kernel(
-            n_steps, self.dt, self.update_every, MODE_CODE[self.mode], cfg.plan.A0_deg * DEG,
-            *self._seg, cfg.plan.speed_mps,
+            n_steps, self.dt, self.update_every, MODE_CODE[self.mode], self.A0,
+            *self._seg, cfg.plan.speed_mps, 1 if guidance is not None else 0, guide,
+            self.ephemeris is not None, *self._eph, cfg.sky_model == "background", self._bg, self._excl,
             self.truth, self.hist_true, self.C_ins, self.vel_ins, self.pos_ins, self.hist_ins,
             self.eps_hat, self.nabla_hat, self.x, self.P, self.Phi_acc, self._sub,
             self.eps, self.nabla, cfg.imu.gyro_noise, cfg.imu.accel_noise, self.q_gyro, self.q_accel,
@@ -536,4 +673,4 @@ class Flight:
         return FlightRecord.concatenate(self._records) if self._records else _to_record(np.zeros((0, R_SIZE)))
 
 
-__all__ = ["FlightConfig", "FlightRecord", "Flight", "advance_kernel"]
+__all__ = ["FlightConfig", "FlightRecord", "Flight", "Guidance", "advance_kernel", "autopilot"]

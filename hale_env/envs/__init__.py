@@ -1,0 +1,25 @@
+"""The Gymnasium environments (layer 6), registered when :mod:`hale_env` is imported.
+
+Gymnasium 1.x has no plugin entry points, so ``import hale_env`` registers the ids and
+``gymnasium.make("hale_env:hale_env/StarNav-v0")`` works in a fresh process (Gymnasium imports
+the module named before the colon first).
+"""
+
+from gymnasium.envs.registration import register, registry
+
+ENV_IDS = {
+    "hale_env/StarNav-v0": "hale_env.envs.star_nav:StarNavSensorsEnv",
+    "hale_env/StarNavManoeuvre-v0": "hale_env.envs.star_nav:StarNavManoeuvreEnv",
+    "hale_env/StarNavJoint-v0": "hale_env.envs.star_nav:StarNavJointEnv",
+}
+
+
+def register_envs() -> None:
+    for env_id, entry_point in ENV_IDS.items():
+        if env_id not in registry:
+            register(id=env_id, entry_point=entry_point, disable_env_checker=False)
+
+
+register_envs()
+
+__all__ = ["ENV_IDS", "register_envs"]

@@ -1,0 +1,256 @@
+"""The Gymnasium environments honour the contract of DESIGN.md."""
+
+import subprocess
+import sys
+import warnings
+
+import gymnasium
+from gymnasium.utils.env_checker import check_env as gym_check_env
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import hale_env  # noqa: F401  (registers the ids)
+from hale_env.config import ConfigError
+from hale_env.envs import ENV_IDS
+from hale_env.envs.star_nav import MANOEUVRES, N_OBS, OBSERVATION_LAYOUT, StarNavEnv, sensor_sets
+from hale_env.scenario import load_scenario
+
+SCENARIOS = ("paper-night", "day-cruise", "dawn-24h")
+SHORT = {"episode_s": 600.0}  # ten decisions, for the tests that run whole episodes
+
+
+def make(env_id, scenario, **kw):
+    return gymnasium.make(env_id, scenario=scenario, **kw)
+
+
+@pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_both_env_checkers_pass_without_a_warning(env_id, scenario):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        env = make(env_id, scenario, **SHORT)
+        gym_check_env(env.unwrapped, skip_render_check=True)
+        sb3_check_env(env.unwrapped, warn=True)
+        env.close()
+
+
+def test_ids_register_in_a_fresh_process():
+    code = ("import gymnasium; env = gymnasium.make('hale_env:hale_env/StarNav-v0', episode_s=120.0); "
+            "obs, info = env.reset(seed=0); assert obs.shape == (%d,); print('ok')" % N_OBS)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and "ok" in out.stdout, out.stderr[-2000:]
+
+
+def test_async_vector_env_runs_and_same_seed_same_everything():
+    kw = dict(num_envs=4, vectorization_mode="async", scenario="day-cruise", episode_s=300.0)
+    runs = []
+    for _ in range(2):
+        envs = gymnasium.make_vec("hale_env/StarNav-v0", **kw)
+        obs, _ = envs.reset(seed=11)
+        trace = [obs]
+        rng = np.random.default_rng(0)
+        for _ in range(5):
+            obs, rew, term, trunc, info = envs.step(rng.integers(0, envs.single_action_space.n, size=4))
+            trace += [obs, rew, term, trunc, info["horizontal_error_m"], info["cost"]]
+        envs.close()
+        runs.append(trace)
+    for a, b in zip(*runs):
+        assert np.array_equal(a, b), "same seed and actions must give identical results"
+    assert not np.array_equal(runs[0][0][0], runs[0][0][1]), "the four sub-environments must differ"
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_same_seed_same_actions_same_results(env_id):
+    traces = []
+    for _ in range(2):
+        env = make(env_id, "day-cruise", **SHORT)
+        obs, info = env.reset(seed=3)
+        env.action_space.seed(5)
+        trace = [obs, info["start_utc"]]
+        done = False
+        while not done:
+            mask = env.unwrapped.action_masks()
+            action = env.action_space.sample(mask=_sample_mask(env, mask))
+            obs, r, term, trunc, info = env.step(action)
+            trace += [obs, r, term, trunc] + [np.asarray(v) for k, v in sorted(info.items())]
+            done = term or trunc
+        traces.append(trace)
+        env.close()
+    assert len(traces[0]) == len(traces[1])
+    for a, b in zip(*traces):
+        assert np.array_equal(np.asarray(a), np.asarray(b)), "not bit-identical"
+
+
+def _sample_mask(env, mask):
+    space = env.action_space
+    if isinstance(space, gymnasium.spaces.Discrete):
+        return mask.astype(np.int8)
+    n0 = space.nvec[0]
+    return (mask[:n0].astype(np.int8), mask[n0:].astype(np.int8))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(env_id=st.sampled_from(sorted(ENV_IDS)), scenario=st.sampled_from(SCENARIOS), seed=st.integers(0, 2**31 - 1))
+def test_random_masked_actions_keep_observations_finite_and_inside_the_space(env_id, scenario, seed):
+    env = make(env_id, scenario, **SHORT)
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    assert env.observation_space.contains(obs)
+    done, steps = False, 0
+    while not done:
+        mask = env.unwrapped.action_masks()
+        assert mask.any()
+        action = env.action_space.sample(mask=_sample_mask(env, mask))
+        obs, reward, term, trunc, info = env.step(action)
+        steps += 1
+        bad = [OBSERVATION_LAYOUT[k][0] for k in np.flatnonzero(~((obs >= env.observation_space.low) & (obs <= env.observation_space.high)))]
+        assert not bad, f"observation elements outside the space: {bad}"
+        assert np.isfinite(reward) and isinstance(reward, float)
+        assert isinstance(term, bool) and isinstance(trunc, bool)
+        assert info["cost"] >= 0.0
+        done = term or trunc
+    assert trunc and steps == 10, "a short episode ends by truncation at its length, never after one step"
+    env.close()
+
+
+@pytest.mark.parametrize("env_id, bad", [("hale_env/StarNav-v0", 99), ("hale_env/StarNav-v0", -1),
+                                         ("hale_env/StarNav-v0", 1.5), ("hale_env/StarNavManoeuvre-v0", 6),
+                                         ("hale_env/StarNavJoint-v0", [0, 9]), ("hale_env/StarNavJoint-v0", [0])])
+def test_an_action_outside_the_space_is_a_clear_error(env_id, bad):
+    env = make(env_id, "paper-night", **SHORT)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="outside the action space"):
+        env.unwrapped.step(bad)
+
+
+def _sun_on_sensor(env, j):
+    """Replace the sky of the episode by a fixed sun on sensor j's boresight (from the truth)."""
+    from hale_env import rotation as rot
+    from hale_env.sim.trajectory import S_EULER, S_POS
+    from hale_env.sky.ephemeris import Ephemeris
+
+    u = env.unwrapped
+    f = u.flight
+    lat, lon = f.truth[S_POS], f.truth[S_POS + 1]
+    C_i_b = rot.C_i_b_from_relative(rot.C_n_b_from_euler(*f.truth[S_EULER:S_EULER + 3]), f.A0, lat, lon)
+    bore_i = u._sensors.boresights_b()[j] @ C_i_b
+    e = u.ephemeris
+    n = e.t_s.size
+    fake = Ephemeris(start_utc=e.start_utc, step_s=e.step_s, t_s=e.t_s, sun_i=np.tile(bore_i, (n, 1)),
+                     moon_r_i=e.moon_r_i, moon_illuminated_fraction=e.moon_illuminated_fraction, A0=e.A0)
+    u.ephemeris = fake
+    f.ephemeris = fake
+    f._eph = (f._eph[0], np.ascontiguousarray(fake.sun_i), f._eph[2], f._eph[3])
+
+
+def test_a_sensor_pointed_at_the_sun_sees_no_stars_is_masked_and_costs():
+    env = make("hale_env/StarNav-v0", "day-cruise", **SHORT)
+    env.reset(seed=1)
+    _sun_on_sensor(env, 0)
+    u = env.unwrapped
+    sets = u.sensor_sets
+    mask = u.action_masks()
+    for k, s in enumerate(sets):
+        assert mask[k] == (not s[0]), f"set {s}: mask {mask[k]}"
+    with_I = sets.index((True, True, False))
+    obs, reward, term, trunc, info = env.step(with_I)
+    assert info["stars_per_sensor"][0] == 0.0, "sensor I looked into the sun and still saw stars"
+    assert info["in_sun"][0] and info["cost_sun"] > 0.9 and info["cost"] >= info["cost_sun"]
+    assert not info["in_sun"][1], "sensor II is 109 deg from sensor I: it is not in the sun's zone"
+    without_I = sets.index((False, True, True))
+    *_, info = env.step(without_I)
+    assert info["cost_sun"] == 0.0
+
+
+def test_manoeuvres_turn_and_climb_the_truth():
+    env = make("hale_env/StarNavManoeuvre-v0", "paper-night", **SHORT)
+    env.reset(seed=0)
+    u = env.unwrapped
+    from hale_env.sim.trajectory import S_EULER, S_POS
+
+    psi0, h0 = u.flight.truth[S_EULER], u.flight.truth[S_POS + 2]
+    for _ in range(3):
+        env.step(MANOEUVRES.index("offset_right"))
+    assert np.degrees(u.flight.truth[S_EULER] - psi0) == pytest.approx(30.0, abs=1.0)
+    for _ in range(5):
+        env.step(MANOEUVRES.index("climb"))
+    assert u.flight.truth[S_POS + 2] - h0 > 400.0
+    assert abs(np.degrees(u.flight.truth[S_EULER + 2])) <= 10.0 + 1e-9  # bank inside the envelope
+
+
+def test_the_observation_layout_is_documented_element_by_element():
+    doc = StarNavEnv.__doc__
+    assert len(OBSERVATION_LAYOUT) == N_OBS
+    for name, *_ in OBSERVATION_LAYOUT:
+        assert name in doc, f"{name} missing from the docstring"
+    for section in ("Description", "Action Space", "Observation Space", "Rewards", "Starting State",
+                    "Episode End", "Arguments", "Version History"):
+        assert section in doc
+
+
+def test_sensor_sets_respect_the_budget():
+    assert sensor_sets(2) == [(True, False, False), (False, True, False), (False, False, True),
+                              (True, True, False), (True, False, True), (False, True, True)]
+    assert len(sensor_sets(3)) == 7 and len(sensor_sets(1)) == 3
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"scenario": "no-such-scenario"}, "known scenarios: dawn-24h, day-cruise, paper-night"),
+    ({"scenario": "day-cruise", "max_active_sensors": 4}, "max_active_sensors"),
+    ({"scenario": "day-cruise", "decision_interval_s": 7.0}, "episode_s"),
+    ({"scenario": "day-cruise", "flight": {"navigator": {"mode": "exact"}}}, r"flight\.navigator\.mode"),
+    ({"scenario": "day-cruise", "rewards": {}}, "rewards: unknown key"),
+])
+def test_bad_scenarios_and_overrides_name_the_key(kwargs, match):
+    with pytest.raises(ConfigError, match=match):
+        gymnasium.make("hale_env/StarNav-v0", **kwargs)
+
+
+def test_a_bad_scenario_file_names_the_key(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("name: bad\nsky: night\nmax_active_sensor: 2\n")
+    with pytest.raises(ConfigError, match="max_active_sensor: unknown key"):
+        load_scenario(p)
+
+
+def test_rgb_array_render_is_a_frame():
+    env = make("hale_env/StarNavJoint-v0", "day-cruise", render_mode="rgb_array", **SHORT)
+    env.reset(seed=2)
+    env.step(env.action_space.sample())
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    env.close()
+
+
+def fixed_pair_errors(pairs, seeds):
+    """Mean horizontal error (m) of each fixed sensor pair over whole day-cruise episodes."""
+    env = gymnasium.make("hale_env/StarNav-v0", scenario="day-cruise")
+    u = env.unwrapped
+    out = {}
+    for pair in pairs:
+        action = u.sensor_sets.index(pair)
+        errors = []
+        for seed in seeds:
+            env.reset(seed=seed)
+            done, e = False, []
+            while not done:
+                _, _, term, trunc, info = env.step(action)
+                e.append(info["mean_horizontal_error_m"])
+                done = term or trunc
+            errors.append(np.mean(e))
+        out[pair] = float(np.mean(errors))
+    env.close()
+    return out
+
+
+def test_the_problem_is_real_the_sensor_choice_matters_by_day():
+    """In day-cruise, over 10 seeds, the best and the worst fixed sensor pair differ by at least
+    1.5 times in mean position error."""
+    pairs = [(True, True, False), (True, False, True), (False, True, True)]
+    errors = fixed_pair_errors(pairs, range(1000, 1010))
+    best, worst = min(errors.values()), max(errors.values())
+    assert worst >= 1.5 * best, f"fixed pairs {errors}: worst / best = {worst / best:.2f}"
