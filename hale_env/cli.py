@@ -31,6 +31,60 @@ def _positive_int(text: str) -> int:
     return value
 
 
+# the choices of `hale-env train --algo`, kept equal to agents.sb3.ALGOS (a test checks) so that
+# the CLI needs no import of agents, hence none of the [rl] extra, to build its parser
+TRAIN_ALGOS = ("ppo", "a2c", "dqn", "maskable-ppo")
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be at least 0, got {value}")
+    return value
+
+
+def _env_id(text: str) -> str:
+    from .envs import ENV_IDS
+
+    env_id = text if "/" in text else f"hale_env/{text}"
+    if env_id not in ENV_IDS:
+        raise argparse.ArgumentTypeError(f"unknown environment {text!r}; known: {', '.join(ENV_IDS)}")
+    return env_id
+
+
+def _scenario(text: str) -> str:
+    from .config import ConfigError
+    from .scenario import scenario_path
+
+    try:
+        scenario_path(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
+
+
+def _existing_file(text: str) -> Path:
+    path = Path(text)
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"no such file: {text}")
+    return path
+
+
+def _override(text: str) -> tuple[str, object]:
+    import yaml
+
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (a scenario key, dotted for nested ones), got {text!r}")
+    try:
+        return key.strip(), yaml.safe_load(value)
+    except yaml.YAMLError as exc:
+        raise argparse.ArgumentTypeError(f"the value of {key!r} is not YAML: {exc}") from None
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hale-env", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -48,7 +102,82 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"folder for JSON and PNG results (default {DEFAULT_OUT}/)")
     rep.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
     rep.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+    tr = sub.add_parser("train", help="train a Stable-Baselines3 agent (needs the [rl] extra)",
+                        description="Train PPO, A2C, DQN or MaskablePPO on a hale-env environment with the "
+                                    "hyperparameters of configs/agents/ALGO.yaml; writes OUT/RUN/final_model.zip, "
+                                    "best_model.zip, checkpoints and metadata (with this command line), and "
+                                    "TensorBoard logs in OUT/tb. Seeds: training SEED ... SEED+N_ENVS-1, "
+                                    "evaluation SEED+10000.")
+    tr.add_argument("--algo", required=True, choices=TRAIN_ALGOS, help="the algorithm")
+    tr.add_argument("--env", required=True, type=_env_id, metavar="ID",
+                    help="environment id: hale_env/StarNav-v0, hale_env/StarNavManoeuvre-v0 or hale_env/StarNavJoint-v0 "
+                         "(the hale_env/ prefix may be left off)")
+    tr.add_argument("--scenario", required=True, type=_scenario, metavar="NAME",
+                    help="a scenario of configs/scenarios (paper-night, day-cruise, dawn-24h) or a YAML path")
+    tr.add_argument("--timesteps", required=True, type=_positive_int, metavar="N", help="environment steps to train")
+    tr.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the run (default 0)")
+    tr.add_argument("--n-envs", type=_positive_int, default=2, metavar="K",
+                    help="environments in parallel, one process each (default 2: one per core)")
+    tr.add_argument("--out", type=Path, default=Path("agents/runs"), metavar="DIR",
+                    help="folder of the runs and of the TensorBoard logs (default agents/runs)")
+    tr.add_argument("--config", type=_existing_file, default=None, metavar="PATH",
+                    help="hyperparameter YAML (default configs/agents/ALGO.yaml)")
+    tr.add_argument("--override", type=_override, action="append", default=None, metavar="KEY=VALUE",
+                    help="a scenario override, repeatable (episode_s=3600, flight.navigator.mode=uncorrected)")
+    tr.add_argument("--eval-freq", type=_positive_int, default=20_000, metavar="N",
+                    help="evaluate every N timesteps (default 20000)")
+    tr.add_argument("--eval-episodes", type=_positive_int, default=5, metavar="N",
+                    help="episodes per evaluation (default 5)")
+    tr.add_argument("--checkpoint-freq", type=_positive_int, default=50_000, metavar="N",
+                    help="save a checkpoint every N timesteps (default 50000)")
+    tr.add_argument("--vec", choices=("subproc", "dummy"), default="subproc",
+                    help="subproc: one process per environment (default); dummy: all in this process")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    ev = sub.add_parser("evaluate", help="evaluate policies on the same held-out seeds (needs the [rl] extra)",
+                        description="Run every policy on the same seeds SEED ... SEED+EPISODES-1 and print the mean "
+                                    "and 95 % bootstrap interval of the mean and final position error, attitude "
+                                    "RMSE, return, exclusion cost and stars seen, with paired differences from "
+                                    "the fixed schedule; writes JSON, CSV and plots.")
+    ev.add_argument("--env", required=True, type=_env_id, metavar="ID", help="environment id")
+    ev.add_argument("--scenario", required=True, type=_scenario, metavar="NAME", help="scenario name or YAML path")
+    ev.add_argument("--policies", required=True, metavar="LIST",
+                    help="comma-separated: fixed, greedy, random (with :key=value options, e.g. random:seed=1), "
+                         "NAME=PATH for a saved model (ppo=agents/models/ppo.zip)")
+    ev.add_argument("--episodes", type=_positive_int, default=30, metavar="N", help="episodes per policy (default 30)")
+    ev.add_argument("--seed", type=_non_negative_int, default=100_000, metavar="START",
+                    help="first seed (default 100000: never a training seed)")
+    ev.add_argument("--override", type=_override, action="append", default=None, metavar="KEY=VALUE",
+                    help="a scenario override, repeatable")
+    ev.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT}/)")
+    ev.add_argument("--json", type=Path, default=None, dest="json_path", help="JSON path (default OUT/evaluation.json)")
+    ev.add_argument("--csv", type=Path, default=None, dest="csv_path", help="CSV path (default OUT/evaluation.csv)")
+    ev.add_argument("--no-plot", action="store_true", help="skip the plots")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    try:
+        from agents.evaluate import evaluate
+    except ImportError as exc:
+        print(f"hale-env evaluate needs the [rl] extra (pip install -e \".[rl]\"): {exc}", file=sys.stderr)
+        return 2
+    from .config import ConfigError
+
+    overrides = {}
+    for item in args.override or []:
+        overrides.update(item if isinstance(item, dict) else dict([item]))
+    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    try:
+        evaluate(args.env, args.scenario, policies, episodes=args.episodes, seed=args.seed, overrides=overrides,
+                 progress=not args.no_progress, out_dir=args.out, json_path=args.json_path, csv_path=args.csv_path,
+                 make_plots=not args.no_plot)
+    except (ConfigError, FileNotFoundError, ValueError) as exc:
+        print(f"hale-env evaluate: {exc}", file=sys.stderr)
+        return 2
+    return 0
 
 
 def _reproduce(args: argparse.Namespace) -> int:
@@ -66,10 +195,33 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _train(args: argparse.Namespace, argv: list[str]) -> int:
+    try:
+        import sb3_contrib  # noqa: F401  (agents.train imports these only when it trains)
+        import stable_baselines3  # noqa: F401
+
+        from agents.train import main as train_main
+    except ImportError as exc:  # the [rl] extra is missing
+        print(f"hale-env train needs the [rl] extra (pip install -e \".[rl]\"): {exc}", file=sys.stderr)
+        return 2
+    from .config import ConfigError
+
+    try:
+        return train_main(args, argv=["hale-env", *argv])
+    except (ConfigError, FileNotFoundError) as exc:
+        print(f"hale-env train: {exc}", file=sys.stderr)
+        return 2
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
     if args.command == "reproduce":
         return _reproduce(args)
+    if args.command == "train":
+        return _train(args, argv)
+    if args.command == "evaluate":
+        return _evaluate(args)
     return 2  # pragma: no cover  (argparse requires a command)
 
 

@@ -341,6 +341,28 @@ class StarNavEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
 
+    # --- the aircraft's own view (for hand-written policies: never the truth) ----------------------
+
+    def predicted_sky(self) -> np.ndarray:
+        """Per sensor, from the navigator's estimate and the ephemeris (never the truth): columns of
+        :func:`hale_env.sim.sensor_sky.sensor_sky_kernel` (SK_SUN_ANGLE, SK_MOON_ANGLE,
+        SK_ELEVATION, SK_IN_SUN, SK_IN_MOON, SK_LOW, SK_EXCLUDED, SK_MAG)."""
+        if self.flight is None:
+            raise RuntimeError("call reset() first")
+        return self._predicted_sky()
+
+    def estimated_attitude(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(C_i_b, zeta_i, h): the estimated inertial attitude, zenith and altitude."""
+        if self.flight is None:
+            raise RuntimeError("call reset() first")
+        lat, lon, h, A, _, C_i_b, zeta_i = self._estimated_frames()
+        return C_i_b, zeta_i, h
+
+    @property
+    def star_sensors(self) -> StarSensors:
+        """The sensors (installation, catalogue, index) the aircraft carries."""
+        return self._sensors
+
     # --- helpers -------------------------------------------------------------------------------
 
     def _decode(self, action) -> tuple[int | None, int]:

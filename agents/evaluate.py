@@ -1,0 +1,250 @@
+"""One evaluation harness for every policy: the same held-out seeds, the same metrics.
+
+``hale-env evaluate --env ID --scenario NAME --policies fixed,greedy,random,ppo=PATH --episodes N --seed START``
+
+Every policy answers ``predict(observation, state, episode_start, deterministic, action_masks)``
+like a Stable-Baselines3 model (:mod:`agents.policies`, :mod:`agents.sb3`). Each one flies the
+episodes of seeds START .. START+N-1 (default START = 100000, never a training seed: training
+uses 0 .. 9999 and its evaluation callback 10000 .. 99999). Per episode: the mean and the final
+horizontal position error (m), the attitude RMSE (arcsec), the return, the exclusion cost and
+the stars seen per update. The table gives each metric's mean with a 95 % bootstrap interval
+(percentile, 10 000 resamples of the episodes) and, since all policies fly the same seeds, the
+paired difference from the fixed schedule with its own bootstrap interval.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+from tqdm.auto import tqdm
+
+import hale_env  # noqa: F401  (registers the ids)
+
+METRICS = ("mean_position_error_m", "final_position_error_m", "attitude_rmse_arcsec", "return", "cost", "stars")
+METRIC_LABELS = {"mean_position_error_m": "mean pos err m", "final_position_error_m": "final pos err m",
+                 "attitude_rmse_arcsec": "att RMSE \"", "return": "return", "cost": "cost", "stars": "stars/update"}
+DEFAULT_SEED = 100_000
+BOOTSTRAP = 10_000
+
+
+@dataclass
+class EpisodeResult:
+    policy: str
+    seed: int
+    metrics: dict
+    t_h: np.ndarray
+    error_m: np.ndarray
+
+
+def build_policy(spec, env):
+    """A policy from its spec: fixed, greedy, random (with :options), NAME=PATH for a saved model,
+    or a (name, factory) pair whose factory(env) builds a policy of your own."""
+    from .policies import make_policy
+
+    if not isinstance(spec, str):
+        name, factory = spec
+        return str(name), factory(env)
+    if "=" in spec.split(":", 1)[0]:  # NAME=PATH (options of a hand-written policy follow a colon)
+        name, path = spec.split("=", 1)
+        from .sb3 import SB3Policy, load_model
+
+        return name, SB3Policy(load_model(path, env), env)
+    return spec.split(":")[0], make_policy(spec, env)
+
+
+def run_episode(env, policy, seed: int) -> tuple[dict, np.ndarray, np.ndarray]:
+    obs, _ = env.reset(seed=seed)
+    state, start = None, True
+    t, err, mean_err, att, rew, cost, stars = [], [], [], [], [], [], []
+    done = False
+    while not done:
+        mask = env.unwrapped.action_masks()
+        action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True, action_masks=mask)
+        start = False
+        obs, reward, terminated, truncated, info = env.step(action)
+        done = terminated or truncated
+        t.append(info["time_s"] / 3600.0)
+        err.append(info["horizontal_error_m"])
+        mean_err.append(info["mean_horizontal_error_m"])
+        att.append(info["attitude_rms_arcsec"])
+        rew.append(reward)
+        cost.append(info["cost"])
+        stars.append(float(np.sum(info["stars_per_sensor"])))
+    metrics = {
+        "mean_position_error_m": float(np.mean(mean_err)),
+        "final_position_error_m": float(err[-1]),
+        "attitude_rmse_arcsec": float(np.sqrt(np.mean(np.square(att)))),
+        "return": float(np.sum(rew)),
+        "cost": float(np.sum(cost)),
+        "stars": float(np.mean(stars)),
+        "terminated": bool(terminated),
+        "steps": len(t),
+    }
+    return metrics, np.asarray(t), np.asarray(err)
+
+
+def bootstrap_ci(values, rng: np.random.Generator, n: int = BOOTSTRAP) -> tuple[float, float]:
+    """95 % percentile bootstrap interval of the mean."""
+    v = np.asarray(values, dtype=float)
+    if v.size < 2:
+        return float(v.mean()), float(v.mean())
+    means = v[rng.integers(0, v.size, size=(n, v.size))].mean(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def summarise(results: list[EpisodeResult], reference: str = "fixed", seed: int = 0) -> dict:
+    rng = np.random.default_rng(seed)
+    names = list(dict.fromkeys(r.policy for r in results))
+    by = {n: sorted((r for r in results if r.policy == n), key=lambda r: r.seed) for n in names}
+    out: dict = {"policies": {}, "reference": reference if reference in by else None}
+    for name in names:
+        eps = by[name]
+        entry: dict = {"episodes": len(eps), "seeds": [r.seed for r in eps], "ci95": {}}
+        for m in METRICS:
+            vals = [r.metrics[m] for r in eps]
+            entry[m] = float(np.mean(vals))
+            entry["ci95"][m] = bootstrap_ci(vals, rng)
+        entry["terminated_episodes"] = int(sum(r.metrics["terminated"] for r in eps))
+        if reference in by and name != reference:
+            ref = {r.seed: r for r in by[reference]}
+            common = [r for r in eps if r.seed in ref]
+            paired = {}
+            for m in METRICS:
+                d = np.array([r.metrics[m] - ref[r.seed].metrics[m] for r in common])
+                lo, hi = bootstrap_ci(d, rng)
+                paired[m] = {"mean": float(d.mean()), "ci95": [lo, hi], "excludes_zero": bool(lo > 0 or hi < 0)}
+            ref_mean = float(np.mean([ref[r.seed].metrics["mean_position_error_m"] for r in common]))
+            paired["mean_position_error_relative"] = paired["mean_position_error_m"]["mean"] / ref_mean
+            entry["paired_vs_" + reference] = paired
+        out["policies"][name] = entry
+    return out
+
+
+def format_summary(summary: dict) -> str:
+    from hale_env.reproduce.common import format_table
+
+    ref = summary["reference"]
+    header = ["policy"] + [METRIC_LABELS[m] for m in METRICS]
+    rows = []
+    for name, e in summary["policies"].items():
+        row = [name]
+        for m in METRICS:
+            lo, hi = e["ci95"][m]
+            row.append(f"{e[m]:.4g} [{lo:.4g}, {hi:.4g}]")
+        rows.append(row)
+    lines = ["mean [95 % bootstrap interval] over episodes", format_table(header, rows)]
+    if ref is not None:
+        prow = []
+        for name, e in summary["policies"].items():
+            p = e.get("paired_vs_" + ref)
+            if p is None:
+                continue
+            row = [f"{name} - {ref}"]
+            for m in METRICS:
+                lo, hi = p[m]["ci95"]
+                row.append(f"{p[m]['mean']:+.4g} [{lo:+.4g}, {hi:+.4g}]" + ("*" if p[m]["excludes_zero"] else ""))
+            prow.append(row)
+        if prow:
+            lines += ["", f"paired difference from {ref} (same seeds), * = the 95 % interval excludes zero",
+                      format_table(["pair"] + header[1:], prow)]
+            rel = ", ".join(f"{n}: {100 * e['paired_vs_' + ref]['mean_position_error_relative']:+.1f} %"
+                            for n, e in summary["policies"].items() if "paired_vs_" + ref in e)
+            lines.append(f"mean position error relative to {ref}: {rel}")
+    return "\n".join(lines)
+
+
+def plot(results: list[EpisodeResult], path_time: Path, path_box: Path) -> None:
+    from hale_env.reproduce.common import pyplot
+
+    plt = pyplot()
+    names = list(dict.fromkeys(r.policy for r in results))
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    for k, name in enumerate(names):
+        eps = [r for r in results if r.policy == name]
+        n = min(len(r.error_m) for r in eps)
+        E = np.array([r.error_m[:n] for r in eps])
+        t = eps[0].t_h[:n]
+        med = np.median(E, axis=0)
+        ax.semilogy(t, med, color=f"C{k}", label=f"{name} (median)")
+        ax.fill_between(t, np.percentile(E, 25, axis=0), np.percentile(E, 75, axis=0), color=f"C{k}", alpha=0.15)
+    ax.set_xlabel("time (h)")
+    ax.set_ylabel("horizontal position error (m)")
+    ax.set_title("position error against time (median and interquartile band over episodes)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path_time, dpi=100)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, len(METRICS), figsize=(3.2 * len(METRICS), 4))
+    for ax, m in zip(axes, METRICS):
+        data = [[r.metrics[m] for r in results if r.policy == n] for n in names]
+        ax.boxplot(data, tick_labels=names)
+        ax.set_title(METRIC_LABELS[m])
+        ax.tick_params(axis="x", rotation=45)
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path_box, dpi=100)
+    plt.close(fig)
+
+
+def evaluate(env_id: str, scenario: str, policies: list, episodes: int = 30, seed: int = DEFAULT_SEED,
+             overrides: dict | None = None, progress: bool = True, out_dir: str | Path = "results",
+             json_path: str | Path | None = None, csv_path: str | Path | None = None, make_plots: bool = True) -> dict:
+    """Run every policy on the same seeds; print the table; write JSON, CSV and plots."""
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    if not policies:
+        raise ValueError("no policies given")
+    overrides = overrides or {}
+    results: list[EpisodeResult] = []
+    t0 = time.perf_counter()
+    built = []
+    for spec in policies:  # build every policy first, so a bad path fails before any episode runs
+        env = gymnasium.make(env_id, scenario=scenario, **overrides)
+        name, policy = build_policy(spec, env)
+        built.append((name, policy, env))
+    names = [b[0] for b in built]
+    if len(set(names)) != len(names):
+        raise ValueError(f"policy names must differ, got {names}")
+    bar = tqdm(total=len(built) * episodes, disable=not progress, desc="evaluating (episodes)")
+    for name, policy, env in built:
+        for k in range(episodes):
+            metrics, t, err = run_episode(env, policy, seed + k)
+            results.append(EpisodeResult(name, seed + k, metrics, t, err))
+            bar.update()
+        env.close()
+    bar.close()
+    summary = summarise(results, reference="fixed")
+    summary.update({"env_id": env_id, "scenario": scenario, "episodes": episodes, "seed_start": seed,
+                    "policy_specs": [p if isinstance(p, str) else p[0] for p in policies], "seconds": time.perf_counter() - t0})
+    print(f"{env_id} on {scenario}, {episodes} episodes, seeds {seed}..{seed + episodes - 1} "
+          f"({summary['seconds']:.0f} s)")
+    print(format_summary(summary))
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    jp = Path(json_path) if json_path else out_dir / "evaluation.json"
+    jp.parent.mkdir(parents=True, exist_ok=True)
+    jp.write_text(json.dumps(summary, indent=2) + "\n")
+    cp = Path(csv_path) if csv_path else out_dir / "evaluation.csv"
+    with cp.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["policy", "seed", *METRICS, "terminated", "steps"])
+        for r in results:
+            w.writerow([r.policy, r.seed, *(r.metrics[m] for m in METRICS), r.metrics["terminated"], r.metrics["steps"]])
+    print(f"wrote {jp}\nwrote {cp}")
+    if make_plots:
+        p1, p2 = out_dir / "evaluation_time.png", out_dir / "evaluation_box.png"
+        plot(results, p1, p2)
+        print(f"wrote {p1}\nwrote {p2}")
+    return summary
+
+
+__all__ = ["evaluate", "summarise", "bootstrap_ci", "run_episode", "build_policy", "METRICS", "DEFAULT_SEED"]

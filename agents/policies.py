@@ -1,0 +1,451 @@
+"""Hand-written policies for the hale-env environments (layer 7 of DESIGN.md).
+
+Every policy answers the same call as a Stable-Baselines3 model (Stone Soup's sensor managers
+all answer ``choose_actions``; ours all answer ``predict``), so one harness runs all of them::
+
+    action, state = policy.predict(observation, state=None, episode_start=None,
+                                   deterministic=True, action_masks=None)
+
+* A policy is built for one environment, ``Policy(env, ...)``; ``env`` may be wrapped. It reads
+  the aircraft's own view through ``env.unwrapped`` (the navigator's estimate, the ephemeris, the
+  catalogue), never the truth (``flight.truth``, the errors in ``info``). ``observation`` is
+  used only for its shape: a single observation gives a single action (a Python ``int`` for
+  ``Discrete``, an ``int64`` array for ``MultiDiscrete``); a batch of one (a ``VecEnv`` of one
+  environment) gives a batch of one action.
+* ``action_masks`` (the sb3-contrib convention; for ``MultiDiscrete`` the two masks
+  concatenated) is always respected; without it the policy asks ``env.unwrapped.action_masks()``.
+* ``state`` is returned unchanged (the policies are not recurrent); ``deterministic`` is accepted
+  for the interface and has no effect (the random policy is random by definition, reproducible
+  by its seed).
+* ``episode_start=True``, or the environment's clock running back (a ``reset()`` the policy did
+  not hear of), starts a new episode: the counters go back to zero.
+
+Policies: :class:`FixedSchedulePolicy` (the reference), :class:`RandomPolicy`,
+:class:`GreedySkyPolicy`; :func:`make_policy` builds one from a spec string ("fixed",
+"fixed:period=20", "random:seed=3", "greedy", "greedy:margin=0.3", or ``NAME=ARG`` for a loader
+registered with :func:`register_loader`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable
+
+import numpy as np
+
+from hale_env import rotation as rot
+from hale_env.earth import OMEGA_IE
+from hale_env.envs.star_nav import MANOEUVRES, N_MANOEUVRES
+from hale_env.scenario import route_command
+from hale_env.sim.sensor_sky import SK_EXCLUDED, SK_MAG, SK_SIZE, sensor_sky_kernel
+from hale_env.sky.background import params as background_params
+from hale_env.sky.catalog import MAG_LIMIT_RANGE, stars_in_square_fov
+from hale_env.sky.ephemeris import aircraft_position_i, moon_direction_from
+from hale_env.units import DEG
+
+HOLD_ROUTE = MANOEUVRES.index("hold_route")
+
+#: GreedySkyPolicy leaves the route only for at least this fraction more predicted stars.
+MANOEUVRE_MARGIN = 0.20
+
+
+class Policy:
+    """The uniform interface: ``predict`` like a Stable-Baselines3 model.
+
+    A subclass says how it chooses each part of an action, given the boolean mask of the allowed
+    choices: :meth:`choose_sensor_set` (an index into ``env.unwrapped.sensor_sets``) and
+    :meth:`choose_manoeuvre` (an index into ``MANOEUVRES``). :meth:`predict` composes them for
+    the environment's action family (``sensors``, ``manoeuvre`` or ``joint``), and :meth:`reset`
+    clears the per-episode counters.
+    """
+
+    def __init__(self, env):
+        self.env = env
+        self.unwrapped = env.unwrapped
+        self.action_space = env.action_space
+        self.family = self.unwrapped.action_family
+        self.sensor_sets = [tuple(bool(x) for x in s) for s in self.unwrapped.sensor_sets]
+        self.n_sets = len(self.sensor_sets)
+        self.budget = max(sum(s) for s in self.sensor_sets)
+        self._mask_sizes = {"sensors": (self.n_sets,), "manoeuvre": (N_MANOEUVRES,),
+                            "joint": (self.n_sets, N_MANOEUVRES)}[self.family]
+        self._last_time: float | None = None
+        self.decisions = 0  # decisions taken so far in this episode (distinct clock readings)
+
+    # --- what a subclass provides ----------------------------------------------------------------
+
+    def choose_sensor_set(self, allowed: np.ndarray) -> int:
+        raise NotImplementedError
+
+    def choose_manoeuvre(self, allowed: np.ndarray) -> int:
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Start a new episode (clears the counters)."""
+        self.decisions = 0
+
+    # --- the interface ---------------------------------------------------------------------------
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True,
+                action_masks=None):
+        """(action, state) for the environment's current decision; see the module docstring."""
+        batched = self._is_batched(observation)
+        self._track_episode(episode_start)
+        masks = self._split_masks(action_masks)
+        if self.family == "sensors":
+            action: Any = int(self.choose_sensor_set(masks[0]))
+        elif self.family == "manoeuvre":
+            action = int(self.choose_manoeuvre(masks[0]))
+        else:
+            action = np.array([self.choose_sensor_set(masks[0]), self.choose_manoeuvre(masks[1])], dtype=np.int64)
+        if batched:
+            action = np.asarray(action, dtype=np.int64)[None, ...]
+        return action, state
+
+    # --- helpers ---------------------------------------------------------------------------------
+
+    def _is_batched(self, observation) -> bool:
+        shape = getattr(self.env, "observation_space", None)
+        shape = getattr(shape, "shape", None)
+        if observation is None or shape is None:
+            return False
+        obs_shape = np.shape(observation)
+        if len(obs_shape) == len(shape) + 1:
+            if obs_shape[0] != 1:
+                raise ValueError(f"{type(self).__name__} is built for one environment; got a batch of "
+                                 f"{obs_shape[0]} observations")
+            return True
+        return False
+
+    def _clock(self) -> float:
+        flight = self.unwrapped.flight
+        if flight is None:
+            raise RuntimeError("reset() the environment before asking a policy for an action")
+        return float(flight.time)
+
+    def _track_episode(self, episode_start) -> None:
+        """Count decisions by distinct readings of the clock, so that asking twice at one
+        decision does not advance a schedule; a clock that ran back means a new episode."""
+        t = self._clock()
+        started = episode_start is not None and bool(np.any(episode_start))
+        if started or self._last_time is None or t < self._last_time:
+            self.reset()
+        elif t > self._last_time:
+            self.decisions += 1
+        self._last_time = t
+
+    def _split_masks(self, action_masks) -> list[np.ndarray]:
+        if action_masks is None:
+            action_masks = self.unwrapped.action_masks()
+        m = np.asarray(action_masks, dtype=bool).reshape(-1)
+        if m.size != sum(self._mask_sizes):
+            raise ValueError(f"action_masks has {m.size} elements; the {self.family} action space needs "
+                             f"{sum(self._mask_sizes)} ({' + '.join(map(str, self._mask_sizes))})")
+        parts = np.split(m, np.cumsum(self._mask_sizes)[:-1])
+        for part in parts:
+            if not part.any():
+                raise ValueError(f"action_masks allows no action: {m.astype(int).tolist()}")
+        return parts
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.unwrapped.scenario.name}, {self.family})"
+
+
+def _first_allowed(order, allowed: np.ndarray) -> int | None:
+    for k in order:
+        if allowed[k]:
+            return int(k)
+    return None
+
+
+class FixedSchedulePolicy(Policy):
+    """The reference: a fixed rotation that never looks at the sky.
+
+    Sensors: the sets of the full budget size, in the order of ``sensor_sets`` (a budget of 2:
+    I+II, I+III, II+III; of 3: I+II+III), each run for ``period_steps`` decisions. If the masks
+    forbid the scheduled set, the next allowed one in the rotation order runs; if none of them is
+    allowed, the largest allowed set (lowest index among equals). Manoeuvre: hold the route (the
+    first allowed manoeuvre if holding is masked).
+    """
+
+    def __init__(self, env, period_steps: int = 10):
+        super().__init__(env)
+        if int(period_steps) != period_steps or period_steps < 1:
+            raise ValueError(f"period_steps must be a positive integer, got {period_steps!r}")
+        self.period_steps = int(period_steps)
+        self.rotation = [k for k, s in enumerate(self.sensor_sets) if sum(s) == self.budget]
+
+    def scheduled_set(self) -> int:
+        """The set the schedule names for the current decision (before masks)."""
+        return self.rotation[(self.decisions // self.period_steps) % len(self.rotation)]
+
+    def choose_sensor_set(self, allowed):
+        n = len(self.rotation)
+        slot = (self.decisions // self.period_steps) % n
+        k = _first_allowed([self.rotation[(slot + i) % n] for i in range(n)], allowed)
+        if k is None:
+            k = _first_allowed(sorted(range(self.n_sets), key=lambda i: (-sum(self.sensor_sets[i]), i)), allowed)
+        return k
+
+    def choose_manoeuvre(self, allowed):
+        return _first_allowed([HOLD_ROUTE, *range(N_MANOEUVRES)], allowed)
+
+
+class RandomPolicy(Policy):
+    """Uniform over the allowed actions (for ``MultiDiscrete``: over the allowed pairs, i.e. each
+    part uniform over its own mask), from its own ``numpy`` Generator: the same seed gives the same
+    actions for the same masks."""
+
+    def __init__(self, env, seed: int | None = None):
+        super().__init__(env)
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+
+    def _draw(self, allowed) -> int:
+        choices = np.flatnonzero(allowed)
+        return int(choices[self.rng.integers(choices.size)])
+
+    def choose_sensor_set(self, allowed):
+        return self._draw(allowed)
+
+    def choose_manoeuvre(self, allowed):
+        return self._draw(allowed)
+
+
+def turned_about_vertical(C_i_b: np.ndarray, C_i_n: np.ndarray, dpsi: float) -> np.ndarray:
+    """The attitude C_i_b after a heading change dpsi (rad, East positive), pitch and roll kept.
+
+    C_n_b = R2(phi_r) R1(theta) R3(-psi) (SPEC sec. 1), so a heading psi + dpsi is
+    C_n_b R3(-dpsi), and C_i_b' = C_n_b R3(-dpsi) C_i_n with C_n_b = C_i_b C_i_n^T.
+    """
+    return C_i_b @ C_i_n.T @ rot.R3(-dpsi) @ C_i_n
+
+
+def prefer_hold(scores: np.ndarray, allowed: np.ndarray, margin: float = MANOEUVRE_MARGIN) -> int:
+    """The manoeuvre to fly: the allowed one with the highest score (the lowest index among
+    equals), unless hold_route is allowed and the best gains less than ``margin`` over it."""
+    scores = np.asarray(scores, dtype=float)
+    candidates = np.flatnonzero(allowed)
+    best = int(candidates[np.argmax(scores[candidates])])
+    if allowed[HOLD_ROUTE]:
+        hold = scores[HOLD_ROUTE]
+        if not (scores[best] > hold and scores[best] >= (1.0 + margin) * hold):
+            return HOLD_ROUTE
+    return best
+
+
+class GreedySkyPolicy(Policy):
+    """Run the sensors, and fly the manoeuvre, that the aircraft's own sky model says see most stars.
+
+    The sky model is the aircraft's: the navigator's estimated attitude and position, the
+    ephemeris, the catalogue and the sky-background model (``env.unwrapped.predicted_sky()``),
+    never the truth. The predicted stars of sensor j at an attitude C_i_b are the catalogue stars
+    inside its square field (C_i_s = C_b_s[j] C_i_b) brighter than its predicted limiting magnitude
+    (``SK_MAG``), and 0 if it is predicted inside an exclusion zone (``SK_EXCLUDED``).
+
+    Sensors: the allowed set with the most predicted stars; among equals, one without a sensor
+    predicted excluded (a masked environment never offers one; this keeps explicit all-True masks
+    from running a sensor into the sun for nothing), then the larger set, then the lower index.
+
+    Manoeuvre: the stars of the best set are predicted after each allowed manoeuvre from the
+    attitude it leads to, wings as now: the offsets turn the estimated attitude about the local
+    vertical to the route heading -+ ``heading_offset_deg``, hold_route, climb and descend to the
+    route heading (so climb and descend predict what holding does: the altitude change is not
+    modelled), and weave scores the mean of its two extremes (route heading +- amplitude; per set,
+    since one set runs through a weave). After a manoeuvre the best set is the best of all sets,
+    as a sensor predicted excluded there counts no stars. The policy holds the route unless
+    another manoeuvre predicts at least ``margin`` (``MANOEUVRE_MARGIN``, 20 %) more stars: the
+    prediction ignores the turn itself, the estimate's error and the route's own value (leaving
+    it is a deviation from the mission, and turning changes what the filter observes), so a
+    small predicted gain is not worth a manoeuvre, and the margin keeps the policy from dithering
+    between near-equal headings. In the joint family the set is chosen for the attitude now (it
+    runs from now on); in the manoeuvre family the environment picks the sensors by its own rule.
+    """
+
+    def __init__(self, env, margin: float = MANOEUVRE_MARGIN):
+        super().__init__(env)
+        if not (math.isfinite(margin) and margin >= 0.0):
+            raise ValueError(f"margin must be a finite number >= 0, got {margin!r}")
+        self.margin = float(margin)
+        u = self.unwrapped
+        sensors = u.star_sensors
+        self._index = sensors.index
+        self._C_b_s = np.asarray(sensors.C_b_s, dtype=float)
+        self._half_fov = np.arctan(np.asarray(sensors.tan_half_fov, dtype=float))
+        self._set_matrix = np.array(self.sensor_sets, dtype=float)  # (n_sets, 3)
+        sc = u.scenario
+        self._bg = np.ascontiguousarray(background_params(sc.flight.sky_background))
+        self._excl = np.ascontiguousarray(sc.flight.exclusion.params())
+        self._use_background = sc.flight.sky_model == "background"
+
+    # --- the aircraft's sky model ----------------------------------------------------------------
+
+    def predicted_stars(self, C_i_b: np.ndarray | None = None, sky: np.ndarray | None = None) -> np.ndarray:
+        """Per sensor, the predicted stars at attitude C_i_b (default: the estimated attitude,
+        with the environment's own ``predicted_sky()``)."""
+        if C_i_b is None:
+            C_i_b = self.unwrapped.estimated_attitude()[0]
+            sky = self.unwrapped.predicted_sky() if sky is None else sky
+        elif sky is None:
+            sky = self.sky_at(C_i_b)
+        counts = np.zeros(len(self._C_b_s))
+        for j in range(len(self._C_b_s)):
+            if sky[j, SK_EXCLUDED] > 0.5:
+                continue
+            mag = min(max(float(sky[j, SK_MAG]), MAG_LIMIT_RANGE[0]), MAG_LIMIT_RANGE[1])
+            counts[j] = stars_in_square_fov(self._index, self._C_b_s[j] @ C_i_b, float(self._half_fov[j]), mag).size
+        return counts
+
+    def _frames(self):
+        """(C_i_b, zeta_i, lat, lon, h, A, C_i_n) of the navigator's estimate."""
+        u = self.unwrapped
+        f = u.flight
+        C_i_b, zeta_i, h = u.estimated_attitude()
+        lat, lon = float(f.pos_ins[0]), float(f.pos_ins[1])  # the navigator's position
+        A = f.A0 + OMEGA_IE * f.time
+        C_i_n = rot.C_e_n(lat, lon) @ rot.C_i_e(A)
+        return C_i_b, zeta_i, lat, lon, float(h), A, C_i_n
+
+    def _sun_moon(self, lat, lon, h, A):
+        """Sun direction, topocentric moon direction and the moon's phase from the ephemeris
+        (zero vectors without a real sky, the kernel's "no sun/moon")."""
+        e = self.unwrapped.ephemeris
+        sun, moon = np.zeros(3), np.zeros(3)
+        if e is None:
+            return sun, moon, 0.0
+        t = self._clock()
+        sun, moon_r, frac = e.at(t)
+        r_air = np.empty(3)
+        aircraft_position_i(lat, lon, h, A, r_air)
+        moon_direction_from(moon_r, r_air, moon)
+        return sun, moon, float(frac)
+
+    def sky_at(self, C_i_b: np.ndarray, frames=None) -> np.ndarray:
+        """``predicted_sky()`` for a hypothetical attitude C_i_b at the estimated position and time
+        (the same kernel and inputs as the environment's, which a test keeps in step)."""
+        u = self.unwrapped
+        if frames is None:
+            frames = self._frames()
+        _, zeta_i, lat, lon, h, A, _ = frames
+        sun, moon, frac = self._sun_moon(lat, lon, h, A)
+        sc = u.scenario
+        cap = np.asarray(u.star_sensors.mag_limit, dtype=float).copy()
+        if sc.magnitude_schedule is not None:
+            k = min(int(self._clock() // sc.schedule_period_s), len(sc.magnitude_schedule) - 1)
+            cap = np.minimum(cap, sc.magnitude_schedule[k])
+        out = np.zeros((len(self._C_b_s), SK_SIZE))
+        C_i_s = np.ascontiguousarray(self._C_b_s @ C_i_b)
+        sensor_sky_kernel(C_i_s, np.ascontiguousarray(zeta_i), sun, moon, frac, min(max(h, 0.0), 25000.0),
+                          self._use_background, cap, self._bg, self._excl, out)
+        return out
+
+    def manoeuvre_headings_deg(self) -> dict[int, tuple[float, ...]]:
+        """Per manoeuvre, the headings (deg) whose predicted stars score it."""
+        u = self.unwrapped
+        m = u.scenario.manoeuvre
+        route_deg, _ = route_command(u.scenario, self._clock(), u.start)
+        return {MANOEUVRES.index("hold_route"): (route_deg,),
+                MANOEUVRES.index("offset_left"): (route_deg - m.heading_offset_deg,),
+                MANOEUVRES.index("offset_right"): (route_deg + m.heading_offset_deg,),
+                MANOEUVRES.index("weave"): (route_deg - m.weave_amplitude_deg, route_deg + m.weave_amplitude_deg),
+                MANOEUVRES.index("climb"): (route_deg,),
+                MANOEUVRES.index("descend"): (route_deg,)}
+
+    def manoeuvre_scores(self, allowed: np.ndarray | None = None) -> np.ndarray:
+        """Per manoeuvre, the predicted stars of the best set after it (-inf if not allowed)."""
+        frames = self._frames()
+        C_i_b, C_i_n = frames[0], frames[-1]
+        psi = float(rot.euler_from_C_n_b(C_i_b @ C_i_n.T)[0])
+        cache: dict[float, np.ndarray] = {}
+
+        def stars_at(heading_deg: float) -> np.ndarray:
+            dpsi = float(rot.wrap_pi(heading_deg * DEG - psi))
+            if dpsi not in cache:
+                C = turned_about_vertical(C_i_b, C_i_n, dpsi)
+                cache[dpsi] = self.predicted_stars(C, self.sky_at(C, frames))
+            return cache[dpsi]
+
+        scores = np.full(N_MANOEUVRES, -np.inf)
+        for k, headings in self.manoeuvre_headings_deg().items():
+            if allowed is not None and not allowed[k]:
+                continue
+            per_set = np.mean([self._set_matrix @ stars_at(hd) for hd in headings], axis=0)
+            scores[k] = float(per_set.max())
+        return scores
+
+    # --- the choices -----------------------------------------------------------------------------
+
+    def choose_sensor_set(self, allowed):
+        sky = self.unwrapped.predicted_sky()
+        stars = self._set_matrix @ self.predicted_stars(sky=sky)
+        excluded = self._set_matrix @ (sky[:, SK_EXCLUDED] > 0.5)
+        size = self._set_matrix.sum(axis=1)
+        candidates = np.flatnonzero(allowed)
+        return int(min(candidates, key=lambda k: (-stars[k], excluded[k], -size[k], k)))
+
+    def choose_manoeuvre(self, allowed):
+        return prefer_hold(self.manoeuvre_scores(allowed), allowed, self.margin)
+
+
+# --- building a policy from a spec -----------------------------------------------------------------
+
+# name -> (class, {spec key: (keyword argument, type)})
+HAND_WRITTEN: dict[str, tuple[type, dict[str, tuple[str, type]]]] = {
+    "fixed": (FixedSchedulePolicy, {"period": ("period_steps", int)}),
+    "random": (RandomPolicy, {"seed": ("seed", int)}),
+    "greedy": (GreedySkyPolicy, {"margin": ("margin", float)}),
+}
+
+# name -> loader(env, arg) for specs "NAME=ARG" (e.g. a learned model "ppo=PATH"), see register_loader
+LOADERS: dict[str, Callable[[Any, str], Any]] = {}
+
+
+def register_loader(name: str, loader: Callable[[Any, str], Any]) -> None:
+    """Let :func:`make_policy` build ``NAME=ARG`` specs: ``loader(env, ARG)`` must return an object
+    with the :class:`Policy` ``predict`` (a Stable-Baselines3 model wrapper, for instance)."""
+    if not name.isidentifier() or name in HAND_WRITTEN:
+        raise ValueError(f"cannot register a loader named {name!r}")
+    LOADERS[name] = loader
+
+
+def known_policies() -> list[str]:
+    return [*HAND_WRITTEN, *(f"{n}=..." for n in LOADERS)]
+
+
+def _parse_value(name: str, key: str, text: str, kind: type):
+    try:
+        return kind(text)
+    except ValueError:
+        raise ValueError(f"policy {name!r}: {key}={text!r} is not a valid {kind.__name__}") from None
+
+
+def make_policy(spec: str, env):
+    """A policy for ``env`` from a spec: ``NAME`` or ``NAME:key=value[,key=value...]`` for the
+    hand-written ones (``fixed:period=20``, ``random:seed=3``, ``greedy:margin=0.3``), ``NAME=ARG``
+    for a registered loader. Unknown names or keys are a ValueError listing the known ones."""
+    spec = spec.strip()
+    head, sep, rest = spec.partition("=")
+    if sep and ":" not in head:  # NAME=ARG
+        if head not in LOADERS:
+            raise ValueError(f"unknown policy {head!r} in {spec!r}; known: {', '.join(known_policies())}")
+        policy = LOADERS[head](env, rest)
+        if policy is None or not callable(getattr(policy, "predict", None)):
+            raise TypeError(f"the loader of {head!r} returned {policy!r}, not a policy with predict()")
+        return policy
+    name, _, options = spec.partition(":")
+    if name not in HAND_WRITTEN:
+        raise ValueError(f"unknown policy {name!r}; known: {', '.join(known_policies())}")
+    cls, keys = HAND_WRITTEN[name]
+    kwargs = {}
+    for item in filter(None, (s.strip() for s in options.split(","))):
+        key, eq, text = item.partition("=")
+        if not eq or key not in keys:
+            raise ValueError(f"policy {name!r}: bad option {item!r}; known options: "
+                             f"{', '.join(f'{k}=<{t.__name__}>' for k, (_, t) in keys.items()) or 'none'}")
+        kwarg, kind = keys[key]
+        kwargs[kwarg] = _parse_value(name, key, text, kind)
+    return cls(env, **kwargs)
+
+
+__all__ = ["Policy", "FixedSchedulePolicy", "RandomPolicy", "GreedySkyPolicy", "make_policy", "register_loader",
+           "known_policies", "prefer_hold", "turned_about_vertical", "MANOEUVRE_MARGIN", "HAND_WRITTEN", "LOADERS"]

@@ -1,0 +1,59 @@
+"""The evaluation harness: every policy on the same seeds, honest intervals, clear errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.evaluate import bootstrap_ci, evaluate, summarise, EpisodeResult, METRICS
+
+
+def test_a_two_episode_evaluation_runs_and_writes_its_files(tmp_path):
+    summary = evaluate("hale_env/StarNav-v0", "day-cruise", ["fixed", "greedy", "random:seed=1"], episodes=2,
+                       seed=123, overrides={"episode_s": 600.0}, progress=False, out_dir=tmp_path)
+    data = json.loads((tmp_path / "evaluation.json").read_text())
+    assert set(data["policies"]) == {"fixed", "greedy", "random"}
+    for name, entry in data["policies"].items():
+        for key in ("mean_position_error_m", "final_position_error_m", "attitude_rmse_arcsec", "return", "cost"):
+            assert np.isfinite(entry[key]), (name, key)
+        assert entry["seeds"] == [123, 124], "every policy must fly the same seeds"
+    assert "paired_vs_fixed" in data["policies"]["greedy"]
+    rows = (tmp_path / "evaluation.csv").read_text().splitlines()
+    assert len(rows) == 1 + 3 * 2
+    assert (tmp_path / "evaluation_time.png").stat().st_size > 5000
+    assert (tmp_path / "evaluation_box.png").stat().st_size > 5000
+    assert summary["policies"]["fixed"]["episodes"] == 2
+
+
+def test_the_bootstrap_interval_covers_the_mean_and_shrinks_with_more_data():
+    rng = np.random.default_rng(0)
+    small = rng.normal(5.0, 1.0, 10)
+    large = rng.normal(5.0, 1.0, 1000)
+    lo_s, hi_s = bootstrap_ci(small, np.random.default_rng(1))
+    lo_l, hi_l = bootstrap_ci(large, np.random.default_rng(1))
+    assert lo_s < small.mean() < hi_s and lo_l < large.mean() < hi_l
+    assert (hi_l - lo_l) < 0.3 * (hi_s - lo_s)
+    # the 95 % interval of a mean of 1000 N(0, 1) draws is about +-1.96 / sqrt(1000)
+    assert (hi_l - lo_l) == pytest.approx(2 * 1.96 / np.sqrt(1000), rel=0.15)
+
+
+def test_paired_differences_are_taken_seed_by_seed():
+    def ep(policy, seed, err):
+        m = {k: 0.0 for k in METRICS}
+        m.update(mean_position_error_m=err, terminated=False, steps=1)
+        return EpisodeResult(policy, seed, m, np.zeros(1), np.zeros(1))
+
+    # a policy 10 m better on every seed, against a reference whose seeds vary by kilometres
+    ref = [ep("fixed", s, 1000.0 * (s + 1)) for s in range(20)]
+    better = [ep("greedy", s, 1000.0 * (s + 1) - 10.0) for s in range(20)]
+    out = summarise(ref + better)
+    p = out["policies"]["greedy"]["paired_vs_fixed"]["mean_position_error_m"]
+    assert p["mean"] == pytest.approx(-10.0) and p["excludes_zero"]
+    assert p["ci95"][0] == pytest.approx(-10.0) and p["ci95"][1] == pytest.approx(-10.0)
+
+
+@pytest.mark.parametrize("spec, error", [("oracle", ValueError), ("ppo=/no/such/model.zip", FileNotFoundError)])
+def test_a_bad_policy_is_a_clear_error(spec, error, tmp_path):
+    with pytest.raises(error):
+        evaluate("hale_env/StarNav-v0", "day-cruise", [spec], episodes=1, progress=False, out_dir=tmp_path,
+                 overrides={"episode_s": 120.0})

@@ -1,0 +1,304 @@
+"""Stable-Baselines3 training (agents/sb3.py, agents/train.py, ``hale-env train``): every algorithm
+trains, saves a model that loads back and acts validly in the environment's own space; the
+joint id flattens and unflattens exactly; wrong inputs are errors that say what is wrong."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+from gymnasium import spaces
+
+import hale_env  # noqa: F401
+from agents.sb3 import (ALGOS, EVAL_SEED_OFFSET, FlattenMultiDiscrete, SB3Policy, algo_class, flat_mask,
+                        flat_to_multi, load_model, make_vec_env, multi_to_flat, read_metadata)
+from agents.train import load_hyperparameters, train, validate_hyperparameters
+from hale_env.cli import TRAIN_ALGOS, build_parser
+from hale_env.cli import main as cli_main
+from hale_env.config import ConfigError
+
+SHORT = {"episode_s": 600}  # 10 decisions of 60 s per episode
+SENSORS, MANOEUVRE, JOINT = "hale_env/StarNav-v0", "hale_env/StarNavManoeuvre-v0", "hale_env/StarNavJoint-v0"
+
+# tiny networks and rollouts: a few hundred timesteps exercise the whole pipeline in seconds
+TINY = {
+    "ppo": {"n_steps": 16, "batch_size": 16, "n_epochs": 2, "policy_kwargs": {"net_arch": [16, 16]}},
+    "maskable-ppo": {"n_steps": 16, "batch_size": 16, "n_epochs": 2, "policy_kwargs": {"net_arch": [16, 16]}},
+    "a2c": {"n_steps": 8, "normalize": True, "policy_kwargs": {"net_arch": [16, 16]}},
+    "dqn": {"learning_starts": 20, "buffer_size": 500, "batch_size": 16, "train_freq": 1,
+            "target_update_interval": 20, "exploration_fraction": 0.5, "policy_kwargs": {"net_arch": [16, 16]}},
+}
+# (algorithm, environment, vec): the joint id for DQN (through the flattening) and MaskablePPO,
+# and one SubprocVecEnv run so that the workers' start method is exercised too
+RUNS = [("ppo", SENSORS, "subproc"), ("a2c", MANOEUVRE, "dummy"), ("dqn", JOINT, "dummy"),
+        ("maskable-ppo", JOINT, "dummy")]
+
+
+def _config(tmp_path, algo: str, body: dict | None = None) -> str:
+    path = tmp_path / f"{algo}.yaml"
+    path.write_text(yaml.safe_dump({"default": TINY[algo] if body is None else body}))
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    """One tiny run of each algorithm: algo -> path of the final model."""
+    root = tmp_path_factory.mktemp("runs")
+    out = {}
+    for algo, env_id, vec in RUNS:
+        out[algo] = train(algo, env_id, "day-cruise", 200, seed=3, n_envs=2, out_dir=root,
+                          config_path=_config(root, algo), overrides=SHORT, eval_freq=100, n_eval_episodes=2,
+                          checkpoint_freq=100, progress=False, vec=vec)
+    return out
+
+
+# --- the joint id as one Discrete ------------------------------------------------------------------
+
+@pytest.mark.parametrize("nvec", [[6, 6], [3, 4, 2]])
+def test_flattening_is_row_major_and_round_trips(nvec):
+    n = int(np.prod(nvec))
+    multi = flat_to_multi(np.arange(n), nvec)
+    assert multi.shape == (n, len(nvec))
+    assert np.array_equal(multi_to_flat(multi, nvec), np.arange(n)), "flat -> multi -> flat is not the identity"
+    assert [list(m) for m in multi] == sorted(list(m) for m in multi), "the flat order is not row-major"
+    assert list(flat_to_multi(nvec[-1], nvec)) == [0] * (len(nvec) - 2) + [1, 0]
+
+
+@pytest.mark.parametrize("nvec", [[6, 6], [3, 4, 2]])
+def test_flat_mask_allows_exactly_the_joint_actions_whose_every_component_is_allowed(nvec):
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        mask = rng.random(sum(nvec)) < 0.6
+        parts = np.split(mask, np.cumsum(nvec)[:-1])
+        flat = flat_mask(mask, nvec)
+        expected = [all(p[i] for p, i in zip(parts, flat_to_multi(k, nvec))) for k in range(int(np.prod(nvec)))]
+        assert flat.tolist() == expected
+    batch = rng.random((4, sum(nvec))) < 0.5
+    assert np.array_equal(flat_mask(batch, nvec), np.stack([flat_mask(m, nvec) for m in batch]))
+    with pytest.raises(ValueError, match=f"has {sum(nvec)} entries"):
+        flat_mask(np.ones(sum(nvec) + 1, bool), nvec)
+
+
+def test_flatten_wrapper_on_the_joint_id():
+    env = FlattenMultiDiscrete(gym.make(JOINT, scenario="day-cruise", **SHORT))
+    assert env.action_space == spaces.Discrete(36)
+    env.reset(seed=0)
+    inner = env.unwrapped.action_masks()
+    assert np.array_equal(env.action_masks(), flat_mask(inner, [6, 6]))
+    assert list(env.action(6 * 2 + 5)) == [2, 5] and env.reverse_action([2, 5]) == 17
+    _, _, _, _, info = env.step(6 * 3 + 4)  # sensor set 3 (I+II), manoeuvre 4 (climb)
+    assert info["sensor_set"] == 3 and info["manoeuvre"] == "climb"
+    with pytest.raises(ValueError, match="outside the flat action space"):
+        env.step(36)
+    with pytest.raises(TypeError, match="MultiDiscrete"):
+        FlattenMultiDiscrete(gym.make(SENSORS, scenario="day-cruise"))
+
+
+def test_vec_env_wraps_for_each_algorithm():
+    venv = make_vec_env(JOINT, "day-cruise", 1, 0, "dqn", SHORT, vec="dummy")
+    assert venv.action_space == spaces.Discrete(36), "DQN on the joint id must see the flat Discrete"
+    venv.close()
+    venv = make_vec_env(JOINT, "day-cruise", 2, 0, "maskable-ppo", SHORT, vec="dummy")
+    assert venv.action_space == spaces.MultiDiscrete([6, 6])
+    venv.reset()
+    assert np.stack(venv.env_method("action_masks")).shape == (2, 12)
+    venv.close()
+    with pytest.raises(ValueError, match="unknown vec"):
+        make_vec_env(SENSORS, "day-cruise", 1, 0, "ppo", vec="threads")
+
+
+# --- every algorithm trains, saves, loads back and acts ------------------------------------------
+
+@pytest.mark.parametrize("algo, env_id, vec", RUNS)
+def test_a_trained_model_loads_back_and_acts_validly_in_the_environments_space(trained, algo, env_id, vec):
+    path = trained[algo]
+    run = path.parent
+    for name in ("final_model", "best_model"):
+        assert (run / f"{name}.zip").exists() and (run / f"{name}.json").exists(), f"{name} missing in {run}"
+    assert sorted(p.name for p in (run / "checkpoints").glob("*.json")), "checkpoints carry no metadata"
+    assert (run / "eval" / "evaluations.npz").exists() and list((run.parent / "tb").iterdir())
+    meta = read_metadata(path)
+    assert meta["algo"] == algo and meta["env_id"] == env_id and meta["timesteps"] >= 200
+    assert meta["train_seeds"] == [3, 4] and meta["eval_seed"] == 3 + EVAL_SEED_OFFSET
+    assert meta["flatten_multidiscrete"] == (algo == "dqn" and env_id == JOINT)
+    assert (meta["vecnormalize"] is not None) == (algo == "a2c")
+
+    env = gym.make(env_id, scenario="day-cruise", **SHORT)
+    model = load_model(path, env=env)
+    assert isinstance(model, algo_class(algo))
+    policy = SB3Policy.load(path, env=env)
+    assert policy.action_space == env.action_space
+    assert (policy.vecnormalize is not None) == (algo == "a2c")
+    obs, _ = env.reset(seed=100)
+    for step in range(10):
+        mask = env.unwrapped.action_masks()
+        action, _ = policy.predict(obs, action_masks=mask)
+        assert env.action_space.contains(action), f"step {step}: {action!r} not in {env.action_space}"
+        chosen = [action] if isinstance(env.action_space, spaces.Discrete) else \
+            [action[0], env.action_space.nvec[0] + action[1]]
+        assert all(mask[k] for k in chosen), f"step {step}: {action!r} is masked ({mask})"
+        free, _ = policy.predict(obs, deterministic=False)
+        assert env.action_space.contains(free)
+        own, _ = policy.predict(obs)
+        assert np.array_equal(policy.predict(obs, action_masks=np.ones_like(mask))[0], own), \
+            "with everything allowed the masked choice must be the model's own"
+        obs, _, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            break
+    batch, _ = policy.predict(np.stack([obs, obs, obs]), action_masks=np.stack([mask] * 3))
+    assert batch.shape == (3,) + env.action_space.shape
+
+
+def test_the_recorded_command_line_reproduces_the_call(trained):
+    meta = read_metadata(trained["dqn"])
+    argv = shlex.split(meta["command"])
+    assert argv[:2] == ["hale-env", "train"]
+    args = build_parser().parse_args(argv[1:])
+    assert (args.algo, args.env, args.scenario, args.timesteps, args.seed, args.n_envs) == \
+        ("dqn", JOINT, "day-cruise", 200, 3, 2)
+    assert dict(args.override) == SHORT and (args.eval_freq, args.eval_episodes, args.vec) == (100, 2, "dummy")
+    assert str(args.config) == meta["config_path"]
+
+
+def test_same_seed_same_model(tmp_path):
+    params = []
+    for k in range(2):
+        path = train("a2c", SENSORS, "day-cruise", 64, seed=7, n_envs=2, out_dir=tmp_path,
+                     config_path=_config(tmp_path, "a2c", {"n_steps": 8}), overrides=SHORT, eval_freq=10_000,
+                     progress=False, vec="dummy")
+        params.append(load_model(path).policy.state_dict())
+        assert path.parent.name == "a2c_StarNav-v0_day-cruise_seed7" + ("_2" if k else ""), "runs must not overwrite"
+    assert all(np.array_equal(params[0][k].numpy(), params[1][k].numpy()) for k in params[0])
+
+
+# --- wrong inputs ------------------------------------------------------------------------------------
+
+def test_an_unknown_algorithm_is_an_error_listing_the_known_ones(tmp_path):
+    with pytest.raises(ValueError, match="unknown algorithm 'sac'; known: ppo, a2c, dqn, maskable-ppo"):
+        algo_class("sac")
+    with pytest.raises(ValueError, match="unknown algorithm"):
+        train("sac", SENSORS, "day-cruise", 10, out_dir=tmp_path, progress=False)
+    assert not list(tmp_path.iterdir()), "a refused run left files behind"
+    assert TRAIN_ALGOS == ALGOS, "hale-env train --algo choices differ from agents.sb3.ALGOS"
+
+
+def test_a_bad_model_path_is_an_error_naming_it(tmp_path, trained):
+    with pytest.raises(FileNotFoundError, match="nowhere/model.zip"):
+        load_model(tmp_path / "nowhere" / "model")
+    lone = tmp_path / "lone.zip"
+    lone.write_bytes(trained["ppo"].read_bytes())  # a model without its metadata
+    with pytest.raises(FileNotFoundError, match="lone.json"):
+        load_model(lone)
+    assert isinstance(load_model(lone, algo="ppo"), algo_class("ppo"))
+
+
+def test_a_model_of_another_space_is_an_error_saying_which_and_how(trained):
+    joint = gym.make(JOINT, scenario="day-cruise", **SHORT)
+    with pytest.raises(ValueError, match=r"action space differs: the model acts in Discrete\(6\), "
+                                         r"the environment in MultiDiscrete\(\[6 6\]\)"):
+        load_model(trained["ppo"], env=joint)
+    with pytest.raises(ValueError, match="action space differs"):
+        SB3Policy.load(trained["maskable-ppo"], env=gym.make(SENSORS, scenario="day-cruise"))
+
+    class OtherObservation(gym.Env):
+        observation_space = spaces.Box(-1.0, 1.0, (5,), np.float32)
+        action_space = spaces.Discrete(6)
+
+    with pytest.raises(ValueError, match=r"observation space differs: the model observes shape \(\d+,\), "
+                                         r"the environment gives shape \(5,\)"):
+        load_model(trained["ppo"], env=OtherObservation())
+
+
+def test_hyperparameter_files_are_validated_naming_the_key(tmp_path):
+    for algo in ALGOS:  # the shipped files load for every id
+        for env_id in (SENSORS, MANOEUVRE, JOINT):
+            validate_hyperparameters(algo, load_hyperparameters(algo, env_id))
+    with pytest.raises(ConfigError, match="n_stepz: unknown key for ppo"):
+        load_hyperparameters("ppo", SENSORS, _config(tmp_path, "ppo", {"n_stepz": 64}))
+    with pytest.raises(ConfigError, match=r"gamma: must be a number in \(0, 1\], got 1.5"):
+        load_hyperparameters("ppo", SENSORS, _config(tmp_path, "ppo", {"gamma": 1.5}))
+    with pytest.raises(ConfigError, match=r"n_envs: set by the call \(--n-envs\)"):
+        load_hyperparameters("a2c", SENSORS, _config(tmp_path, "a2c", {"n_envs": 4}))
+    with pytest.raises(ConfigError, match="n_epochs: unknown key for dqn"):
+        load_hyperparameters("dqn", SENSORS, _config(tmp_path, "dqn", {"n_epochs": 4}))
+    with pytest.raises(ConfigError, match="activation_fn: unknown 'sigmoidal'"):
+        validate_hyperparameters("ppo", {"policy_kwargs": {"activation_fn": "sigmoidal"}})
+    typo = tmp_path / "sections.yaml"
+    typo.write_text(yaml.safe_dump({"default": {}, "hale_env/StarNav-v9": {"gamma": 0.9}}))
+    with pytest.raises(ConfigError, match="unknown section 'hale_env/StarNav-v9'"):
+        load_hyperparameters("ppo", SENSORS, typo)
+    merged = tmp_path / "merged.yaml"
+    merged.write_text(yaml.safe_dump({"default": {"gamma": 0.99, "n_steps": 64}, JOINT: {"gamma": 0.95}}))
+    assert load_hyperparameters("ppo", JOINT, merged) == {"gamma": 0.95, "n_steps": 64}
+    assert load_hyperparameters("ppo", SENSORS, merged) == {"gamma": 0.99, "n_steps": 64}
+
+
+# --- the command line ------------------------------------------------------------------------------
+
+def test_cli_train_parses_its_arguments():
+    args = build_parser().parse_args(["train", "--algo", "maskable-ppo", "--env", "StarNavJoint-v0", "--scenario",
+                                      "day-cruise", "--timesteps", "1000", "--seed", "4", "--n-envs", "1",
+                                      "--override", "episode_s=600", "--override", "flight.navigator.mode=uncorrected",
+                                      "--no-progress"])
+    assert (args.command, args.algo, args.env, args.timesteps, args.seed, args.n_envs) == \
+        ("train", "maskable-ppo", JOINT, 1000, 4, 1)
+    assert args.override == [("episode_s", 600), ("flight.navigator.mode", "uncorrected")] and args.no_progress
+    defaults = build_parser().parse_args(["train", "--algo", "ppo", "--env", SENSORS, "--scenario", "day-cruise",
+                                          "--timesteps", "10"])
+    assert (defaults.seed, defaults.n_envs, str(defaults.out), defaults.config, defaults.vec) == \
+        (0, 2, "agents/runs", None, "subproc")
+
+
+@pytest.mark.parametrize("bad, says", [
+    (["--algo", "sac"], "invalid choice: 'sac'"),
+    (["--env", "CartPole-v1"], "unknown environment 'CartPole-v1'"),
+    (["--scenario", "night-cruise"], "unknown scenario 'night-cruise'"),
+    (["--timesteps", "0"], "must be at least 1"),
+    (["--timesteps", "1e5"], "expected a whole number"),
+    (["--seed", "-1"], "must be at least 0"),
+    (["--n-envs", "0"], "must be at least 1"),
+    (["--config", "no/such.yaml"], "no such file"),
+    (["--override", "episode_s"], "expected KEY=VALUE"),
+    (["--vec", "threads"], "invalid choice: 'threads'"),
+])
+def test_cli_train_rejects_bad_arguments(capsys, bad, says):
+    argv = {"--algo": "ppo", "--env": SENSORS, "--scenario": "day-cruise", "--timesteps": "10"}
+    argv.update(dict(zip(bad[::2], bad[1::2])))
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args(["train", *[x for kv in argv.items() for x in kv]])
+    assert exc.value.code == 2
+    assert says in capsys.readouterr().err
+
+
+def test_cli_train_requires_algo_env_scenario_and_timesteps(capsys):
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["train", "--algo", "ppo", "--env", SENSORS, "--scenario", "day-cruise"])
+    assert "--timesteps" in capsys.readouterr().err
+
+
+def test_cli_train_runs_and_reports_a_bad_override_cleanly(tmp_path, capsys):
+    common = ["train", "--algo", "a2c", "--env", "StarNav-v0", "--scenario", "day-cruise", "--timesteps", "32",
+              "--n-envs", "1", "--out", str(tmp_path), "--eval-freq", "16", "--eval-episodes", "1", "--vec", "dummy",
+              "--config", _config(tmp_path, "a2c", {"n_steps": 8}), "--no-progress"]
+    assert cli_main([*common, "--override", "episode_s=600"]) == 0
+    out = capsys.readouterr().out
+    assert "timesteps/s" in out and "final model:" in out
+    meta = json.loads((tmp_path / "a2c_StarNav-v0_day-cruise_seed0" / "final_model.json").read_text())
+    assert meta["argv"][:2] == ["hale-env", "train"] and "--no-progress" in meta["argv"]
+    assert cli_main([*common, "--override", "episode_z=600"]) == 2
+    assert "episode_z" in capsys.readouterr().err
+
+
+def test_the_cli_needs_no_rl_extra_until_train_runs():
+    code = ("import sys, hale_env.cli as c; c.build_parser().parse_args(['train', '--algo', 'ppo', '--env', "
+            "'StarNav-v0', '--scenario', 'day-cruise', '--timesteps', '5']); "
+            "bad = [m for m in ('agents', 'stable_baselines3', 'sb3_contrib', 'torch') if m in sys.modules]; "
+            "sys.exit(f'imported {bad}' if bad else 0)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
