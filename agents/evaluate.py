@@ -52,9 +52,9 @@ def build_policy(spec, env):
         return str(name), factory(env)
     if "=" in spec.split(":", 1)[0]:  # NAME=PATH (options of a hand-written policy follow a colon)
         name, path = spec.split("=", 1)
-        from .sb3 import SB3Policy, load_model
+        from .sb3 import SB3Policy
 
-        return name, SB3Policy(load_model(path, env), env)
+        return name, SB3Policy.load(path, env)
     return spec.split(":")[0], make_policy(spec, env)
 
 

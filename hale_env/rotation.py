@@ -92,7 +92,8 @@ def absolute_from_C_i_b(C_i_b) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def C_i_e(A) -> np.ndarray:
-    """C_i^e = R3(A), A the Greenwich (apparent) hour angle of Aries."""
+    """C_i^e = R3(A): A is the angle of the Greenwich meridian from the x axis of i (the paper's Greenwich
+    hour angle of Aries; with i on GCRS axes, as hale_env.sky.ephemeris sets it, the Earth rotation angle)."""
     return R3(A)
 
 
