@@ -19,6 +19,7 @@ from gymnasium import spaces
 
 from .. import rotation as rot
 from ..config import ConfigError
+from ..earth import OMEGA_IE, radii
 from ..flight import Flight, FlightRecord, Guidance
 from ..nav.kalman import IDX_ATT, IDX_POS
 from ..scenario import ScenarioConfig, draw_start, load_scenario, route_command
@@ -412,7 +413,7 @@ class StarNavEnv(gym.Env):
     def _estimated_frames(self):
         f = self.flight
         lat, lon, h = (float(v) for v in f.pos_ins)
-        A = f.A0 + 7.292115e-5 * f.time
+        A = f.A0 + OMEGA_IE * f.time
         C_n_b = f.C_ins.T
         C_i_b = rot.C_i_b_from_relative(C_n_b, A, lat, lon)
         zeta_i = rot.C_i_e(A).T @ rot.unit_from_lonlat(lon, lat)
@@ -454,7 +455,8 @@ class StarNavEnv(gym.Env):
         psi, theta, phi_r = rot.euler_from_C_n_b(C_n_b)
         sun, moon, frac = self._sun_moon(lat, lon, h, A)
         sky = self._predicted_sky()
-        R_M, R_N = 6378137.0, 6378137.0
+        R_M, R_N = radii(lat)
+        R_M, R_N = R_M + h, R_N + h
         P = f.P
         obs = np.zeros(N_OBS)
         obs[_G["time_fraction"]] = min(f.time / self.scenario.episode_s, 1.0)
@@ -506,7 +508,7 @@ class StarNavEnv(gym.Env):
         f = self.flight
         truth = f.truth
         lat, lon, h = float(truth[S_POS]), float(truth[S_POS + 1]), float(truth[S_POS + 2])
-        A = f.A0 + 7.292115e-5 * f.time
+        A = f.A0 + OMEGA_IE * f.time
         C_n_b = rot.C_n_b_from_euler(*truth[S_EULER:S_EULER + 3])
         C_i_b = rot.C_i_b_from_relative(C_n_b, A, lat, lon)
         C_i_n = rot.C_e_n(lat, lon) @ rot.C_i_e(A)
