@@ -194,9 +194,10 @@ class FixedSchedulePolicy(Policy):
 class RandomPolicy(Policy):
     """Uniform over the allowed actions (for ``MultiDiscrete``: over the allowed pairs, i.e. each
     part uniform over its own mask), from its own ``numpy`` Generator: the same seed gives the same
-    actions for the same masks."""
+    actions for the same masks. The default seed is 0, so that an evaluation is repeatable; pass
+    ``seed=None`` for fresh entropy."""
 
-    def __init__(self, env, seed: int | None = None):
+    def __init__(self, env, seed: int | None = 0):
         super().__init__(env)
         self.seed = seed
         self.rng = np.random.default_rng(seed)
