@@ -38,6 +38,7 @@ from .nav.kalman import (F_matrix, IDX_ACCEL, IDX_ATT, IDX_GYRO, IDX_POS, IDX_VE
                          accumulate_transition, process_noise, propagate)
 from .nav.navigator import MODE_CODE, NavigatorConfig, altimeter_update, star_information, star_sigma, star_update
 from .nav.sins import HIST_SIZE, init_history, shift_history, sins_step
+from .nav.sins import _matmul3 as _matmul  # the one 3x3 product of the hot loops (out must not alias)
 from .rotation import (C_e_n_kernel, C_i_e_kernel, C_n_b_from_euler, euler_from_C_n_b_kernel, rotvec_to_dcm_kernel)
 from .sim.imu import AltimeterConfig, IMUConfig, draw_imu_biases, process_noise_psd
 from .sim.star_sensor import N_SENSORS, StarSensorConfig, StarSensors, observe_kernel, perturb_direction_kernel
@@ -182,13 +183,6 @@ R_SIZE = 40
 # the guidance vector of the autopilot (guide_mode 1)
 G_PSI, G_H, G_WEAVE_AMP, G_WEAVE_PERIOD, G_WEAVE_T0, G_BANK_MAX, G_PITCH_MAX, G_ROLL_RATE, G_PITCH_RATE, G_K_PSI, G_K_H = range(11)
 G_SIZE = 11
-
-
-@njit(cache=True)
-def _matmul(A, B, out):
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
 @njit(cache=True)
