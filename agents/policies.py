@@ -39,7 +39,6 @@ from hale_env.envs.star_nav import MANOEUVRES, N_MANOEUVRES
 from hale_env.scenario import route_command
 from hale_env.sim.sensor_sky import SK_EXCLUDED, SK_MAG, SK_SIZE, sensor_sky_kernel
 from hale_env.sky.background import params as background_params
-from hale_env.sky.catalog import MAG_LIMIT_RANGE, stars_in_square_fov
 from hale_env.sky.ephemeris import aircraft_position_i, moon_direction_from
 from hale_env.units import DEG
 
@@ -270,9 +269,8 @@ class GreedySkyPolicy(Policy):
         self.margin = float(margin)
         u = self.unwrapped
         sensors = u.star_sensors
-        self._index = sensors.index
+        self._sensors = sensors
         self._C_b_s = np.asarray(sensors.C_b_s, dtype=float)
-        self._half_fov = np.arctan(np.asarray(sensors.tan_half_fov, dtype=float))
         self._set_matrix = np.array(self.sensor_sets, dtype=float)  # (n_sets, 3)
         sc = u.scenario
         self._bg = np.ascontiguousarray(background_params(sc.flight.sky_background))
@@ -289,13 +287,7 @@ class GreedySkyPolicy(Policy):
             sky = self.unwrapped.predicted_sky() if sky is None else sky
         elif sky is None:
             sky = self.sky_at(C_i_b)
-        counts = np.zeros(len(self._C_b_s))
-        for j in range(len(self._C_b_s)):
-            if sky[j, SK_EXCLUDED] > 0.5:
-                continue
-            mag = min(max(float(sky[j, SK_MAG]), MAG_LIMIT_RANGE[0]), MAG_LIMIT_RANGE[1])
-            counts[j] = stars_in_square_fov(self._index, self._C_b_s[j] @ C_i_b, float(self._half_fov[j]), mag).size
-        return counts
+        return self._sensors.predicted_counts(C_i_b, sky[:, SK_MAG], sky[:, SK_EXCLUDED] > 0.5).astype(float)
 
     def _frames(self):
         """(C_i_b, zeta_i, lat, lon, h, A, C_i_n) of the navigator's estimate."""

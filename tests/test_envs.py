@@ -254,3 +254,80 @@ def test_the_problem_is_real_the_sensor_choice_matters_by_day():
     errors = fixed_pair_errors(pairs, range(1000, 1010))
     best, worst = min(errors.values()), max(errors.values())
     assert worst >= 1.5 * best, f"fixed pairs {errors}: worst / best = {worst / best:.2f}"
+
+
+def _field_count_brute_force(u_i, mag, C_i_s, tan_half, limit):
+    """Catalogue stars inside a square field, by the definition, over the whole catalogue."""
+    s = u_i @ C_i_s.T
+    inside = (s[:, 2] > 0) & (np.abs(s[:, 0]) <= tan_half * s[:, 2]) & (np.abs(s[:, 1]) <= tan_half * s[:, 2])
+    return int(np.count_nonzero(inside & (mag <= limit)))
+
+
+@pytest.mark.parametrize("scenario", ["paper-night", "day-cruise"])
+def test_the_predicted_stars_are_the_catalogue_stars_in_each_estimated_field(scenario):
+    """The observation's predicted stars: the catalogue stars inside each sensor's square field at
+    the estimated attitude, brighter than the predicted limiting magnitude (by brute force over
+    the whole catalogue), 0 for a sensor predicted excluded."""
+    from hale_env.envs.star_nav import _G
+    from hale_env.sim.sensor_sky import SK_EXCLUDED, SK_MAG
+
+    env = make("hale_env/StarNav-v0", scenario, **SHORT)
+    obs, _ = env.reset(seed=2)
+    u = env.unwrapped
+    s = u.star_sensors
+    for _ in range(6):
+        C_i_b = u.estimated_attitude()[0]
+        sky = u.predicted_sky()
+        for j, name in enumerate(("I", "II", "III")):
+            if sky[j, SK_EXCLUDED] > 0.5:
+                want = 0
+            else:
+                want = _field_count_brute_force(s.index.u, s.index.mag, s.C_b_s[j] @ C_i_b,
+                                                float(s.tan_half_fov[j]), float(sky[j, SK_MAG]))
+            assert u.predicted_stars()[j] == want, f"sensor {name}"
+            assert float(np.expm1(obs[_G[f"sensor_{name}_log1p_predicted_stars"]])) == pytest.approx(want, abs=1e-4)
+        obs, *_ = env.step(int(np.flatnonzero(u.action_masks())[-1]))
+    if scenario == "day-cruise":  # a sensor in the sun's zone predicts no stars
+        _sun_on_sensor(env, 1)
+        assert u.predicted_sky()[1, SK_EXCLUDED] == 1.0
+        assert u.predicted_stars()[1] == 0 and u.predicted_stars()[[0, 2]].sum() > 0
+        assert u._observation()[_G["sensor_II_log1p_predicted_stars"]] == 0.0
+
+
+def test_the_predicted_stars_are_what_the_running_sensors_then_see():
+    """At the first star update after a decision (the estimate is arcseconds from the truth) the
+    running sensors see the predicted stars, to a star at a field's edge (refraction, 0.5 s of
+    flight). Day cruise, 10 seeds (places, dates, headings), 4 decisions each."""
+    env = make("hale_env/StarNav-v0", "day-cruise", **SHORT)
+    diffs, total = [], 0
+    for seed in range(10):
+        env.reset(seed=seed)
+        u = env.unwrapped
+        for _ in range(4):
+            predicted = u.predicted_stars().copy()
+            allowed = np.flatnonzero(u.action_masks())
+            k = max(allowed, key=lambda a: sum(n for n, on in zip(predicted, u.sensor_sets[a]) if on))
+            env.step(int(k))
+            on = np.array(u.sensor_sets[k])
+            diffs.extend(np.abs(u._last.stars[0] - predicted)[on])
+            total += predicted[on].sum()
+    diffs = np.array(diffs)
+    assert total > len(diffs), f"too few stars to test: {total} over {len(diffs)} fields"
+    assert diffs.max() <= 1, f"predicted and seen differ by more than a star at the edge: {diffs.max()}"
+    assert diffs.mean() < 0.2, f"predicted and seen differ too often: mean |diff| {diffs.mean():.2f}"
+
+
+@pytest.mark.parametrize("scenario, override, weights", [
+    ("paper-night", None, (1.0, 0.0, 0.0)),   # the defaults: position only
+    ("day-cruise", None, (1.0, 0.01, 0.0)),   # the scenario's documented weights (README, day-cruise.yaml)
+    ("day-cruise", (0.5, 0.02, 3.0), (0.5, 0.02, 3.0)),
+])
+def test_the_reward_is_minus_the_weighted_navigation_error_of_the_interval(scenario, override, weights):
+    kw = {} if override is None else {"reward": dict(zip(("position_weight", "attitude_weight", "cost_weight"), override))}
+    env = make("hale_env/StarNav-v0", scenario, **SHORT, **kw)
+    env.reset(seed=4)
+    wp, wa, wc = weights
+    for k in range(3):
+        _, reward, _, _, info = env.step(k)
+        want = -(wp * info["mean_horizontal_error_m"] / 1000.0 + wa * info["attitude_rms_arcsec"] + wc * info["cost"])
+        assert reward == pytest.approx(want, rel=1e-12, abs=1e-15)

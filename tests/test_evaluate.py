@@ -57,3 +57,29 @@ def test_a_bad_policy_is_a_clear_error(spec, error, tmp_path):
     with pytest.raises(error):
         evaluate("hale_env/StarNav-v0", "day-cruise", [spec], episodes=1, progress=False, out_dir=tmp_path,
                  overrides={"episode_s": 120.0})
+
+
+def test_the_committed_model_fits_its_environment_and_flies_it_within_the_masks():
+    """The shipped model (the README's main job) loads on StarNav-v0 / day-cruise as it is now (an
+    observation or action space that moved since the training is a load error) and evaluates."""
+    from pathlib import Path
+
+    model = Path(__file__).resolve().parents[1] / "agents" / "models" / "maskable-ppo_StarNav-v0_day-cruise.zip"
+    meta = json.loads(model.with_suffix(".json").read_text())
+    assert meta["env_id"] == "hale_env/StarNav-v0" and meta["scenario"] == "day-cruise"
+    assert meta["total_timesteps"] == int(meta["command"].split("--timesteps ")[1].split()[0])
+    import gymnasium
+
+    from agents.sb3 import SB3Policy
+
+    env = gymnasium.make("hale_env/StarNav-v0", scenario="day-cruise", episode_s=600.0)
+    policy = SB3Policy.load(model, env)
+    obs, _ = env.reset(seed=100000)
+    done = False
+    while not done:
+        mask = env.unwrapped.action_masks()
+        action, _ = policy.predict(obs, deterministic=True, action_masks=mask)
+        assert mask[action], f"the model chose the masked set {action} (mask {mask})"
+        obs, reward, terminated, truncated, _ = env.step(action)
+        done = terminated or truncated
+    assert np.isfinite(reward)

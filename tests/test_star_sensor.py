@@ -117,6 +117,38 @@ def test_inactive_sensors_see_nothing(sensors):
     assert obs.counts[1] == 0 and not np.any(obs.sensor == 1)
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_predicted_counts_are_the_catalogue_stars_in_each_field(sensors, seed):
+    """The sky model's count: real directions inside the square field by brute force over the
+    catalogue, at a cut per sensor; an excluded sensor counts none; and against the refracted
+    observation it differs at most by the stars at a field's edge."""
+    rng = np.random.default_rng(100 + seed)
+    lat, lon, psi = np.arcsin(rng.uniform(-1, 1)), rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)
+    C_i_b, zeta_i = level_state(lat, lon, psi, A=rng.uniform(0, 2 * np.pi))
+    cuts = (8.0, 7.0, 6.0)
+    got = sensors.predicted_counts(C_i_b, cuts)
+    idx = sensors.index
+    for j in range(3):
+        s = idx.u @ (sensors.C_b_s[j] @ C_i_b).T
+        t = sensors.tan_half_fov[j]
+        inside = (s[:, 2] > 0) & (np.abs(s[:, 0]) <= t * s[:, 2]) & (np.abs(s[:, 1]) <= t * s[:, 2])
+        assert got[j] == np.count_nonzero(inside & (idx.mag <= cuts[j])), f"sensor {j}"
+    seen = sensors.observe(C_i_b, zeta_i, H, noise=False, mag_limit=cuts).counts
+    assert np.all(np.abs(seen - got) <= 2)
+    off = sensors.predicted_counts(C_i_b, cuts, excluded=(False, True, False))
+    assert off[1] == 0 and off[0] == got[0] and off[2] == got[2]
+
+
+def test_predicted_counts_refuse_bad_input(sensors):
+    C_i_b, _ = level_state(0.2, 1.0, 2.0)
+    with pytest.raises(ValueError, match="C_i_b"):
+        sensors.predicted_counts(np.eye(2), 8.0)
+    with pytest.raises(ValueError, match="mag_limit"):
+        sensors.predicted_counts(C_i_b, (8.0, 7.0))
+    with pytest.raises(ValueError, match="excluded"):
+        sensors.predicted_counts(C_i_b, 8.0, excluded=(True,))
+
+
 def test_a_brighter_cut_sees_fewer_stars(sensors):
     C_i_b, zeta_i = level_state(0.2, 1.0, 2.0)
     faint = sensors.observe(C_i_b, zeta_i, H, noise=False)

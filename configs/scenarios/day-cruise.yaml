@@ -9,6 +9,11 @@
 # attitude drifts arcseconds between star updates: here how many stars the running sensors see,
 # and whether one of them sits in the sun's zone, decides the navigation error. Over 10 seeds the
 # best fixed pair (I+II, away from the sun) and the worst (I+III) differ by about 3 times.
+# Reward: the interval's mean horizontal error in km plus 0.01 per arcsecond of its RMS attitude
+# error. The position error answers a sensor choice only after tens of minutes; the attitude
+# error answers it at once, and 1" of tilt leaks g x 4.8e-6 rad into the velocity, about 8.5 m of
+# position in ten minutes (g t^2 / 2), so 1" is weighted as 10 m. With the position alone, PPO
+# learned to run single sensors (13 % better than the fixed schedule); with this weight, 28 %.
 name: day-cruise
 description: a 4 h daytime cruise, sky background, exclusions, budget 2 of 3
 sky: real
@@ -25,6 +30,7 @@ route:
 episode_s: 14400
 decision_interval_s: 60
 max_active_sensors: 2
+reward: {position_weight: 1.0, attitude_weight: 0.01}
 flight:
   sky_model: background
   navigator: {mode: corrected}

@@ -61,6 +61,8 @@ _PER_SENSOR = [
     ("elevation_rad", -math.pi / 2, math.pi / 2, "boresight elevation above the horizon, rad"),
     ("limiting_magnitude", -2.0, 12.0, "predicted limiting magnitude of the sensor (sky background)"),
     ("excluded", 0.0, 1.0, "1 if the sensor is predicted inside a sun, moon or horizon exclusion zone"),
+    ("log1p_predicted_stars", 0.0, 9.0, "log(1 + catalogue stars predicted in the field at the estimated attitude "
+                                         "and the predicted limiting magnitude; 0 if excluded)"),
     ("stars_last", 0.0, 100.0, "mean stars the sensor saw per update in the last interval"),
     ("on_last", 0.0, 1.0, "1 if the sensor ran in the last interval"),
 ]
@@ -73,6 +75,7 @@ OBSERVATION_LAYOUT = (_GLOBAL + [(f"sensor_{SENSOR_NAMES[j]}_{name}", lo, hi, f"
 N_OBS = len(OBSERVATION_LAYOUT)
 _G = {name: k for k, (name, *_rest) in enumerate(OBSERVATION_LAYOUT)}
 _S0 = len(_GLOBAL)
+_P = {name: k for k, (name, *_rest) in enumerate(_PER_SENSOR)}
 
 
 def sensor_sets(budget: int) -> list[tuple[bool, bool, bool]]:
@@ -141,7 +144,8 @@ class StarNavEnv(gym.Env):
     -----------------
     ``Box(float32, (N_OBS,))``, only what the aircraft knows on board: its navigator's estimate
     and covariance, time, the sun and moon (ephemeris) seen through the estimated attitude and
-    position, per sensor the predicted limiting magnitude and exclusion flag, and the star counts
+    position, per sensor the predicted limiting magnitude and exclusion flag and the catalogue
+    stars its own sky model predicts in the field (:meth:`predicted_stars`), and the star counts
     and innovations of the last interval. Never the truth.
 
 {OBS_TABLE}
@@ -150,7 +154,9 @@ class StarNavEnv(gym.Env):
     -------
     ``-(position_weight * mean horizontal position error of the interval in km + attitude_weight
     * RMS attitude error of the interval in arcsec + cost_weight * cost)``; by default the
-    negative mean horizontal error in km (``scenario.reward``). The truth errors are in ``info``.
+    negative mean horizontal error in km (``scenario.reward``); ``day-cruise`` weights the attitude
+    0.01 per arcsec (1" as 10 m), the error that answers a sensor choice at once. The truth errors
+    are in ``info``.
 
     Safety cost (``info``, Safety-Gymnasium style): ``cost_sun`` and ``cost_moon`` are, summed
     over the sensors, the fraction of the interval a sensor ran inside the sun's or the moon's
@@ -179,7 +185,9 @@ class StarNavEnv(gym.Env):
 
     Version History
     ---------------
-    * v0: initial release.
+    * v0: initial release (not yet published; during its development the observation gained
+      ``sensor_*_log1p_predicted_stars``, 41 -> 44 elements, and models saved before load with an
+      "observation space differs" error).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
@@ -359,6 +367,15 @@ class StarNavEnv(gym.Env):
         lat, lon, h, A, _, C_i_b, zeta_i = self._estimated_frames()
         return C_i_b, zeta_i, h
 
+    def predicted_stars(self) -> np.ndarray:
+        """Per sensor, the catalogue stars the aircraft's own sky model predicts in the field now:
+        at the estimated attitude, brighter than the predicted limiting magnitude
+        (``predicted_sky()[:, SK_MAG]``), 0 for a sensor predicted excluded
+        (:meth:`hale_env.sim.star_sensor.StarSensors.predicted_counts`). Never the truth."""
+        if self.flight is None:
+            raise RuntimeError("call reset() first")
+        return self._predicted_stars(self._estimated_frames()[5], self._predicted_sky())
+
     @property
     def star_sensors(self) -> StarSensors:
         """The sensors (installation, catalogue, index) the aircraft carries."""
@@ -449,6 +466,9 @@ class StarNavEnv(gym.Env):
                           sc.flight.sky_model == "background", cap, f._bg, f._excl, out)
         return out
 
+    def _predicted_stars(self, C_i_b: np.ndarray, sky: np.ndarray) -> np.ndarray:
+        return self._sensors.predicted_counts(C_i_b, sky[:, SK_MAG], sky[:, SK_EXCLUDED] > 0.5)
+
     def _observation(self) -> np.ndarray:
         f = self.flight
         lat, lon, h, A, C_n_b, C_i_b, zeta_i = self._estimated_frames()
@@ -477,16 +497,18 @@ class StarNavEnv(gym.Env):
         obs[_G["route_heading_offset_rad"]] = float(rot.wrap_pi(route_heading * DEG - psi))
         obs[_G["route_altitude_offset"]] = (route_alt - h) / 1000.0
         last = self._last
+        predicted = self._predicted_stars(C_i_b, sky)
         for j in range(N_SENSORS):
             base = _S0 + j * len(_PER_SENSOR)
-            obs[base + 0] = sky[j, SK_SUN_ANGLE] / math.pi
-            obs[base + 1] = sky[j, SK_MOON_ANGLE] / math.pi
-            obs[base + 2] = sky[j, SK_ELEVATION]
-            obs[base + 3] = sky[j, SK_MAG]
-            obs[base + 4] = sky[j, SK_EXCLUDED]
+            obs[base + _P["sun_angle"]] = sky[j, SK_SUN_ANGLE] / math.pi
+            obs[base + _P["moon_angle"]] = sky[j, SK_MOON_ANGLE] / math.pi
+            obs[base + _P["elevation_rad"]] = sky[j, SK_ELEVATION]
+            obs[base + _P["limiting_magnitude"]] = sky[j, SK_MAG]
+            obs[base + _P["excluded"]] = sky[j, SK_EXCLUDED]
+            obs[base + _P["log1p_predicted_stars"]] = math.log1p(float(predicted[j]))
             if last is not None:
-                obs[base + 5] = float(last.stars[:, j].mean())
-                obs[base + 6] = float(last.sensor_on[:, j].any())
+                obs[base + _P["stars_last"]] = float(last.stars[:, j].mean())
+                obs[base + _P["on_last"]] = float(last.sensor_on[:, j].any())
         if last is not None:
             n_meas = max(int(last.measurements.sum()) + len(last), 1)
             obs[_G["log1p_nis_last"]] = math.log1p(float(last.nis.sum()) / n_meas)

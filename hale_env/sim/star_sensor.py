@@ -29,7 +29,8 @@ from pydantic import Field, field_validator
 from ..atmosphere import apparent_from_real_kernel, refraction_coefficients, refraction_kernel
 from ..config import StrictModel
 from ..rotation import R1, R3
-from ..sky.catalog import StarCatalog, StarIndex, build_index, load_catalog, query_cone
+from ..sky.catalog import (MAG_LIMIT_RANGE, StarCatalog, StarIndex, build_index, load_catalog, query_cone,
+                           stars_in_square_fov)
 from ..units import ARCSEC, DEG
 
 N_SENSORS = 3
@@ -261,6 +262,32 @@ class StarSensors:
     def boresights_b(self) -> np.ndarray:
         """Boresight unit vectors in b, shape (3, 3) (row j is sensor j)."""
         return self.C_b_s[:, 2, :].copy()
+
+    def predicted_counts(self, C_i_b: np.ndarray, mag_limit: Sequence[float],
+                         excluded: Sequence[bool] | None = None) -> np.ndarray:
+        """Per sensor, the catalogue stars inside its square field at the attitude C_i_b and brighter
+        than ``mag_limit[j]``; 0 for a sensor that is ``excluded`` (in a sun, moon or horizon zone).
+
+        This is a sky model's prediction, not an observation: catalogue (real) directions, no
+        refraction (at 15 km it moves a star by a few arcminutes at most, against a field of
+        degrees, so only stars at the very edge change sides), no noise. With the navigator's estimated attitude and predicted limiting magnitudes it is what
+        the aircraft itself can know of the stars its sensors would see.
+        """
+        C_i_b = np.asarray(C_i_b, dtype=float)
+        if C_i_b.shape != (3, 3) or not np.all(np.isfinite(C_i_b)):
+            raise ValueError(f"C_i_b must be a finite 3x3 matrix, got shape {C_i_b.shape}")
+        mags = np.asarray(_three(mag_limit, "mag_limit"), dtype=float)
+        skip = np.zeros(N_SENSORS, dtype=bool) if excluded is None else np.asarray(excluded, dtype=bool)
+        if skip.shape != (N_SENSORS,):
+            raise ValueError(f"excluded must name {N_SENSORS} sensors, got shape {skip.shape}")
+        counts = np.zeros(N_SENSORS, dtype=np.int64)
+        for j in range(N_SENSORS):
+            if skip[j]:
+                continue
+            mag = min(max(float(mags[j]), MAG_LIMIT_RANGE[0]), MAG_LIMIT_RANGE[1])
+            counts[j] = stars_in_square_fov(self.index, self.C_b_s[j] @ C_i_b,
+                                            math.atan(float(self.tan_half_fov[j])), mag).size
+        return counts
 
     def refraction_coefficients(self, h: float) -> tuple[float, float]:
         r = self.config.refraction
