@@ -34,7 +34,7 @@ from .atmosphere import MODEL_CODE, refraction_coefficients_kernel
 from .config import StrictModel
 from .earth import OMEGA_IE, radii
 from .nav.cns import correct_refraction_kernel
-from .nav.kalman import (F_matrix, IDX_ACCEL, IDX_ATT, IDX_GYRO, IDX_POS, IDX_VEL, N_STATES,
+from .nav.kalman import (F_matrix, IDX_ACCEL, IDX_ATT, IDX_GYRO, IDX_POS, IDX_VEL, N_STATES, cholesky_lower,
                          accumulate_transition, process_noise, propagate)
 from .nav.navigator import MODE_CODE, NavigatorConfig, altimeter_update, star_information, star_sigma, star_update
 from .nav.sins import HIST_SIZE, init_history, shift_history, sins_step
@@ -194,25 +194,13 @@ def _transpose(A, out):
 
 @njit(cache=True)
 def _is_positive_definite(P, L):
-    """Cholesky of the symmetric P into L; False if a pivot is not positive or P is not symmetric."""
+    """True if P is exactly symmetric and its Cholesky factor (into L) exists."""
     n = P.shape[0]
     for i in range(n):
         for j in range(i + 1, n):
             if P[i, j] != P[j, i]:
                 return False
-    for j in range(n):
-        d = P[j, j]
-        for k in range(j):
-            d -= L[j, k] * L[j, k]
-        if not d > 0.0:
-            return False
-        L[j, j] = math.sqrt(d)
-        for i in range(j + 1, n):
-            a = P[i, j]
-            for k in range(j):
-                a -= L[i, k] * L[j, k]
-            L[i, j] = a / L[j, j]
-    return True
+    return cholesky_lower(P, L)
 
 
 @njit(cache=True)

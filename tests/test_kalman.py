@@ -640,3 +640,20 @@ def test_nees_of_the_filter_on_its_own_linear_model_stays_in_the_95_percent_band
     nis_total, nis_dof = nis_last.sum(), 6 * K * N_RUNS
     n_lo, n_hi = stats.chi2.ppf([5e-4, 1 - 5e-4], nis_dof)
     assert n_lo <= nis_total <= n_hi, f"pooled NIS / dof = {nis_total / nis_dof:.4f} outside [{n_lo / nis_dof:.4f}, {n_hi / nis_dof:.4f}]"
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.integers(1, 15), st.integers(0, 2**32 - 1))
+def test_cholesky_lower_is_numpys_factor_and_refuses_what_is_not_positive_definite(m, seed):
+    rng = np.random.default_rng(seed)
+    B = rng.normal(size=(m, m))
+    A = B @ B.T + m * np.eye(m)
+    L = np.full((m, m), np.nan)
+    assert kf.cholesky_lower(A, L)
+    np.testing.assert_allclose(L, np.linalg.cholesky(A), rtol=1e-12, atol=1e-12 * np.abs(A).max())
+    assert np.all(np.triu(L, 1) == 0.0)
+    w, V = np.linalg.eigh(A)
+    w[0] = -abs(w[0])  # one negative eigenvalue
+    assert not kf.cholesky_lower(V @ np.diag(w) @ V.T, np.zeros((m, m)))
+    A[0, 0] = np.nan
+    assert not kf.cholesky_lower(A, np.zeros((m, m)))

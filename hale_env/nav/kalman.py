@@ -434,6 +434,29 @@ def joseph_update_scalar(x, P, h, z, r, work):
 
 
 @njit(cache=True)
+def cholesky_lower(A, L):
+    """A = L L^T for a symmetric A, from its lower triangle, into L (its upper triangle zeroed);
+    False, with L partly written, as soon as a pivot is not positive (A not positive definite,
+    or NaN)."""
+    m = A.shape[0]
+    for j in range(m):
+        d = A[j, j]
+        for k in range(j):
+            d -= L[j, k] * L[j, k]
+        if not d > 0.0:
+            return False
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, m):
+            a = A[i, j]
+            for k in range(j):
+                a -= L[i, k] * L[j, k]
+            L[i, j] = a / L[j, j]
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@njit(cache=True)
 def joseph_update(x, P, H, z, R, L, Hz, work):
     """The update by a vector measurement z = H x + v, cov(v) = R (full, m x m), in place.
 
@@ -448,20 +471,8 @@ def joseph_update(x, P, H, z, R, L, Hz, work):
     """
     m = H.shape[0]
     n = H.shape[1]
-    for j in range(m):
-        d = R[j, j]
-        for k in range(j):
-            d -= L[j, k] * L[j, k]
-        if not d > 0.0:
-            raise ValueError("joseph_update: R is not positive definite")
-        L[j, j] = math.sqrt(d)
-        for i in range(j + 1, m):
-            a = R[i, j]
-            for k in range(j):
-                a -= L[i, k] * L[j, k]
-            L[i, j] = a / L[j, j]
-        for i in range(j):
-            L[i, j] = 0.0
+    if not cholesky_lower(R, L):
+        raise ValueError("joseph_update: R is not positive definite")
     for i in range(m):
         for c in range(n):
             Hz[i, c] = H[i, c]
@@ -498,5 +509,5 @@ __all__ = [
     "N_STATES", "IDX_VEL", "IDX_ATT", "IDX_POS", "IDX_GYRO", "IDX_ACCEL", "IDX_LAT", "IDX_LON", "IDX_H",
     "SL_VEL", "SL_ATT", "SL_POS", "SL_GYRO", "SL_ACCEL", "STATE_NAMES", "F_PATTERN",
     "F_matrix", "discretize", "accumulate_transition", "process_noise", "process_noise_trapezoid",
-    "propagate", "joseph_update_scalar", "joseph_update", "scalar_work", "update_work",
+    "propagate", "cholesky_lower", "joseph_update_scalar", "joseph_update", "scalar_work", "update_work",
 ]
