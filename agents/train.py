@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from hale_env.config import ConfigError
+from hale_env.config import ConfigError, read_yaml_mapping
 
 from .sb3 import (ALGOS, EVAL_SEED_OFFSET, VEC_KINDS, algo_class, describe_space, make_vec_env, needs_flattening,
                   save_model, write_metadata, vecnormalize_path)
@@ -165,12 +165,7 @@ def load_hyperparameters(algo: str, env_id: str, config_path: str | Path | None 
     path = Path(config_path) if config_path is not None else CONFIG_DIR / f"{algo}.yaml"
     if not path.exists():
         raise FileNotFoundError(f"no hyperparameter file {path}")
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: the top level must map 'default' and environment ids to hyperparameters")
+    data = read_yaml_mapping(path, "a mapping of 'default' and environment ids to hyperparameters")
     import gymnasium as gym
 
     for section, body in data.items():

@@ -36,17 +36,26 @@ class StrictModel(BaseModel):
     @classmethod
     def from_yaml(cls: type[M], path: str | Path) -> M:
         path = Path(path)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"{path}: not valid YAML: {exc}") from None
-        if data is not None and not isinstance(data, dict):
-            raise ConfigError(f"{path}: the top level must be a mapping of keys to values")
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_yaml_mapping(path), source=str(path))
 
     def replace(self: M, **changes: Any) -> M:
         """A validated copy with some fields changed."""
         return type(self).from_dict({**self.model_dump(), **changes})
+
+
+def read_yaml_mapping(path: str | Path, what: str = "a mapping of keys to values") -> dict[str, Any]:
+    """The YAML file's top-level mapping ({} for an empty file); a ConfigError naming the file
+    when it is not valid YAML or its top level is not a mapping (``what`` says what it should map)."""
+    path = Path(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be {what}")
+    return data
 
 
 def format_validation_error(exc: ValidationError, source: str) -> str:

@@ -21,7 +21,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from .config import ConfigError, StrictModel
+from .config import ConfigError, StrictModel, read_yaml_mapping
 from .flight import FlightConfig
 
 SCENARIO_DIR = Path(__file__).resolve().parent.parent / "configs" / "scenarios"
@@ -169,15 +169,8 @@ def scenario_path(name_or_path: str | Path) -> Path:
 
 def load_scenario(name_or_path: str | Path = "paper-night", **overrides: Any) -> ScenarioConfig:
     """The scenario of that name (configs/scenarios/NAME.yaml) or file, with overrides applied."""
-    import yaml
-
     path = scenario_path(name_or_path)
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: the top level must be a mapping of keys to values")
+    data = read_yaml_mapping(path)
     if overrides:
         data = _deep_merge(data, overrides)
     return ScenarioConfig.from_dict(data, source=f"scenario {path.stem}" + (" with overrides" if overrides else ""))

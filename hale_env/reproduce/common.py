@@ -6,7 +6,7 @@ import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -53,6 +53,19 @@ def write_json(data: dict, name: str, opts: Options) -> Path:
 def figure_path(name: str, opts: Options) -> Path:
     opts.out_dir.mkdir(parents=True, exist_ok=True)
     return opts.out_dir / f"{name}.png"
+
+
+def save_outputs(data: dict, name: str, opts: Options, draw: Callable[..., None],
+                 figures: tuple[str, ...] | None = None) -> None:
+    """Write ``data`` as JSON (:func:`write_json`) and, with ``--plot``, the figures: ``draw`` is
+    called with one path per name in ``figures`` (default: ``name``); every file written is
+    printed."""
+    print(f"wrote {write_json(data, name, opts)}")
+    if opts.plot:
+        paths = [figure_path(f, opts) for f in (figures or (name,))]
+        draw(*paths)
+        for path in paths:
+            print(f"wrote {path}")
 
 
 def pyplot():

@@ -11,7 +11,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..flight import Flight, FlightConfig, FlightRecord
-from .common import Options, figure_path, format_table, pyplot, write_json
+from .common import Options, format_table, pyplot, save_outputs
 
 CYCLE_MAGNITUDES = (8.0, 7.7, 7.4, 7.1, 6.8, 6.5)
 HOURS = 24
@@ -102,10 +102,5 @@ def run(opts: Options) -> dict:
     print(f"largest hourly position RMSE {summary['max_hourly_position_rmse_m']:.0f} m (paper: < 1500 m); "
           f"largest attitude error {summary['max_attitude_error_arcsec']:.1f}\" (paper: < 70\"); "
           f"covariance symmetric positive definite throughout: {summary['covariance_ok']}; no NaN: {summary['finite']}")
-    path = write_json(result, "day24", opts)
-    print(f"wrote {path}")
-    if opts.plot:
-        png = figure_path("day24", opts)
-        plot(png, first, summary)
-        print(f"wrote {png}")
+    save_outputs(result, "day24", opts, lambda png: plot(png, first, summary))
     return result

@@ -14,7 +14,7 @@ from ..nav.zenith_error import (estimated_zenith, small_angle_zenith_error_max, 
                                 zenith_range_in_azimuth_plane)
 from ..rotation import lonlat_from_unit
 from ..units import ARCMIN, ARCSEC, DEG
-from .common import Options, figure_path, format_table, pyplot, write_json
+from .common import Options, format_table, pyplot, save_outputs
 
 H_M = 15_000.0
 DU_A = 1.0 * ARCSEC
@@ -82,10 +82,5 @@ def run(opts: Options) -> dict:
     print("Fig. 10: largest zenith error for du_a = 1\", h = 15 km (paper model, alpha_A = 1)")
     print(format_table(["z_a deg", "rho \"", "ours '", "paper '", "small-angle '", "eta at max deg"], table))
     print(f"rho for z_a < 10 deg: max {result['rho_max_below_10deg_arcsec']:.3f}\" (paper: < 4.2\")")
-    path = write_json(result, "fig10", opts)
-    print(f"wrote {path}")
-    if opts.plot:
-        png = figure_path("fig10", opts)
-        plot(png)
-        print(f"wrote {png}")
+    save_outputs(result, "fig10", opts, plot)
     return result

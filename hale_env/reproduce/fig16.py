@@ -17,7 +17,7 @@ from ..nav.cns import (conjugate_gradient_zenith, loss, loss_grid, solve_attitud
                        zenith_minimising_loss)
 from ..sim.star_sensor import StarSensorConfig, StarSensors
 from ..units import ARCMIN, ARCSEC, DEG
-from .common import Options, figure_path, format_table, pyplot, write_json
+from .common import Options, format_table, pyplot, save_outputs
 
 H_M = 15_000.0
 LAM_B0_DEG, PHI_B0_DEG = 151.22, 85.39
@@ -154,10 +154,5 @@ def run(opts: Options) -> dict:
           "(lambda_b, phi_b) converges to the nominal point")
     slim = {**result, "cases": {k: {kk: vv for kk, vv in v.items() if kk != "loss_grid"}
                                 for k, v in result["cases"].items()}}
-    path = write_json(slim, "fig16", opts)
-    print(f"wrote {path}")
-    if opts.plot:
-        png = figure_path("fig16", opts)
-        plot(png, result)
-        print(f"wrote {png}")
+    save_outputs(slim, "fig16", opts, lambda png: plot(png, result))
     return result

@@ -18,7 +18,7 @@ from .. import rotation as rot
 from ..nav.cns import select_stars, solve_attitude, solve_attitude_corrected
 from ..sim.star_sensor import StarSensorConfig, StarSensors
 from ..units import ARCSEC
-from .common import Options, figure_path, format_table, pyplot, write_json
+from .common import Options, format_table, pyplot, save_outputs
 
 H_M = 15_000.0
 MAGNITUDES = [8.0, 7.6, 7.2, 6.8, 6.4, 6.0]
@@ -164,10 +164,5 @@ def run(opts: Options) -> dict:
     print(format_table(["M", "Case 1", "Case 2", "Case 3"],
                        [[r["M"], *(np.linalg.norm(r[f"case{c}_rmse_arcsec"]) / np.sqrt(3) for c in (1, 2, 3))]
                         for r in noisy]))
-    path = write_json(result, "table1", opts)
-    print(f"wrote {path}")
-    if opts.plot:
-        png = figure_path("table1", opts)
-        plot(png, rows, noisy)
-        print(f"wrote {png}")
+    save_outputs(result, "table1", opts, lambda png: plot(png, rows, noisy))
     return result

@@ -13,7 +13,7 @@ from scipy.stats import chi2
 from tqdm.auto import tqdm
 
 from ..flight import Flight, FlightConfig, FlightRecord
-from .common import Options, figure_path, format_table, pyplot, write_json
+from .common import Options, format_table, pyplot, save_outputs
 
 DURATION_S = 4 * 3600.0
 RUNS = 20
@@ -155,10 +155,5 @@ def run(opts: Options) -> dict:
         d = c[name]
         print(f"NEES {name} ({d['dof']} dof, {c['seeds']} seeds): mean {d['mean_nees']:.2f}, "
               f"{100 * d['fraction_inside']:.1f} % of epochs inside the 95 % band [{d['band'][0]:.2f}, {d['band'][1]:.2f}]")
-    path = write_json(result, "table3", opts)
-    print(f"wrote {path}")
-    if opts.plot:
-        png, png22 = figure_path("table3", opts), figure_path("fig22", opts)
-        plot(png, png22, first)
-        print(f"wrote {png}\nwrote {png22}")
+    save_outputs(result, "table3", opts, lambda png, png22: plot(png, png22, first), figures=("table3", "fig22"))
     return result
