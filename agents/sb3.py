@@ -240,6 +240,49 @@ def _observation_space_difference(model_space: spaces.Space, env_space: spaces.S
     return None
 
 
+# --- does a model still fit its scenario ---------------------------------------------------------
+
+def _differences(old: Any, new: Any, prefix: str = "") -> list[str]:
+    """The dotted keys at which two JSON-like values differ."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for key in sorted(set(old) | set(new), key=str):
+            out += _differences(old.get(key), new.get(key), f"{prefix}{key}.")
+        return out
+    return [] if old == new else [prefix.rstrip(".") or "<root>"]
+
+
+def scenario_change(meta: dict[str, Any]) -> str | None:
+    """None if the scenario a model was trained on (its name and overrides in the metadata)
+    still resolves to the configuration recorded at training; else what changed. A model trained
+    before a scenario's physics changed (say its IMU) no longer fits it."""
+    from hale_env.config import ConfigError
+    from hale_env.scenario import load_scenario
+
+    recorded = meta.get("scenario_config")
+    name = meta.get("scenario", "?")
+    if recorded is None:
+        return (f"its metadata records no scenario configuration (saved before hale-env recorded it), so it cannot "
+                f"be checked against scenario {name!r} as the scenario is now")
+    try:
+        current = load_scenario(name, **(meta.get("overrides") or {})).model_dump(mode="json")
+    except ConfigError as exc:
+        return f"its scenario {name!r} no longer loads: {exc}"
+    changed = _differences(recorded, current)
+    if changed:
+        more = f" and {len(changed) - 6} more" if len(changed) > 6 else ""
+        return f"scenario {name!r} has changed since it was trained: {', '.join(changed[:6])}{more}"
+    return None
+
+
+def check_model_fits_its_scenario(path: str | Path, meta: dict[str, Any]) -> None:
+    """ValueError naming what changed when :func:`scenario_change` finds the model stale."""
+    problem = scenario_change(meta)
+    if problem:
+        raise ValueError(f"the model {_zip_path(path)} no longer fits: {problem}; retrain it "
+                         f"({meta.get('command') or 'hale-env train ...'})")
+
+
 # --- saving and loading -------------------------------------------------------------------------
 
 def _zip_path(path: str | Path) -> Path:
@@ -360,9 +403,14 @@ class SB3Policy:
         self._rng = np.random.default_rng(seed)
 
     @classmethod
-    def load(cls, path: str | Path, env: gym.Env | None = None, seed: int | None = None) -> "SB3Policy":
-        """The policy of a model saved by :func:`save_model` (checked against ``env`` if given)."""
+    def load(cls, path: str | Path, env: gym.Env | None = None, seed: int | None = None,
+             check_scenario: bool = True) -> "SB3Policy":
+        """The policy of a model saved by :func:`save_model`, checked against ``env`` if given
+        (its spaces) and, with ``check_scenario``, against the scenario it was trained on: a
+        model whose scenario has changed since is refused (:func:`scenario_change`)."""
         meta = read_metadata(path)
+        if check_scenario:
+            check_model_fits_its_scenario(path, meta)
         model = load_model(path, env=env)
         if env is not None:
             action_space = env.action_space
@@ -450,6 +498,6 @@ class SB3Policy:
 
 
 __all__ = ["ALGOS", "EVAL_SEED_OFFSET", "START_METHOD", "VEC_KINDS", "FlattenMultiDiscrete", "SB3Policy",
-           "algo_class", "describe_space", "flat_mask", "flat_to_multi", "load_model", "make_env_fn", "make_vec_env",
+           "algo_class", "check_model_fits_its_scenario", "scenario_change", "describe_space", "flat_mask", "flat_to_multi", "load_model", "make_env_fn", "make_vec_env",
            "metadata_path", "multi_to_flat", "needs_flattening", "read_metadata", "save_model",
            "space_from_description", "vecnormalize_path", "write_metadata"]

@@ -330,12 +330,14 @@ def train(algo: str, env_id: str, scenario: str, timesteps: int, seed: int = 0, 
     # a bad scenario or override fails here, in this process, before any worker starts
     probe = gym.make(env_id, scenario=scenario, **overrides)
     env_action_space = probe.action_space
+    scenario_config = probe.unwrapped.scenario.model_dump(mode="json")
     probe.close()
     run_dir = _run_dir(out_dir, run_name)
     command = command_line(algo, env_id, scenario, timesteps, seed, n_envs, out_dir, config_path, overrides,
                            eval_freq, n_eval_episodes, checkpoint_freq, vec)
     base_meta = {
         "algo": algo, "env_id": env_id, "scenario": str(scenario), "overrides": overrides,
+        "scenario_config": scenario_config,
         "action_space": describe_space(env_action_space),
         "flatten_multidiscrete": needs_flattening(algo, env_action_space),
         "seed": seed, "n_envs": n_envs, "vec": vec, "total_timesteps": timesteps,

@@ -18,6 +18,8 @@ REPRODUCTIONS = {
     "table3": ("hale_env.reproduce.table3", "4 h flight, corrected against uncorrected, over seeds (Sec. 5.3.2, "
                                             "Table 3, Figs. 18-22, NEES)"),
     "day24": ("hale_env.reproduce.day24", "24 h, six cycles with M = 8.0 ... 6.5 (Sec. 5.3.3, Fig. 23)"),
+    "allan": ("hale_env.reproduce.allan", "Allan deviation of the IMU presets, simulated beside closed form (not "
+                                          "in the paper)"),
 }
 
 
@@ -62,6 +64,18 @@ def _scenario(text: str) -> str:
     return text
 
 
+def _imu_preset(text: str) -> str:
+    from .sim.imu import imu_preset_names
+
+    if text not in imu_preset_names():
+        raise argparse.ArgumentTypeError(f"unknown IMU preset {text!r}; known: {', '.join(imu_preset_names())}")
+    return text
+
+
+# the reproductions that fly the IMU (the others are static or geometric)
+IMU_REPRODUCTIONS = ("table3", "day24", "allan")
+
+
 def _existing_file(text: str) -> Path:
     path = Path(text)
     if not path.is_file():
@@ -92,8 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--json", type=Path, default=None, dest="json_path",
                      help="write the figures to this JSON file (default OUT/NAME.json)")
     rep.add_argument("--runs", type=_positive_int, default=None,
-                     help="Monte Carlo runs or seeds (table1: draws, default 200; table3: seeds, default 20; day24: seeds, default 1)")
+                     help="Monte Carlo runs or seeds (table1: draws, default 200; table3: seeds, default 20; day24: seeds, "
+                          "default 1; allan: hours of static record, default 55)")
     rep.add_argument("--seed", type=int, default=0, help="seed of the random draws; table3 and day24 fly seeds SEED ... SEED+RUNS-1 (default 0)")
+    rep.add_argument("--imu", type=_imu_preset, default=None, metavar="NAME",
+                     help="IMU preset of configs/imu/ for table3, day24 and allan (default paper-table2, for allan "
+                          "every preset; results then go to OUT/NAME-IMU.json and .png)")
     rep.add_argument("--out", type=Path, default=DEFAULT_OUT, dest="out_dir",
                      help=f"folder for JSON and PNG results (default {DEFAULT_OUT}/)")
     rep.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
@@ -181,9 +199,13 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.json_path is not None and len(names) > 1:
         print("hale-env: --json names one file; with 'all' each result goes to OUT/NAME.json", file=sys.stderr)
         return 2
+    if args.imu is not None and not set(names) & set(IMU_REPRODUCTIONS):
+        print(f"hale-env: --imu applies to {' and '.join(IMU_REPRODUCTIONS)} only", file=sys.stderr)
+        return 2
     for name in names:
         opts = Options(out_dir=args.out_dir, json_path=args.json_path, runs=args.runs, seed=args.seed,
-                       plot=not args.no_plot, progress=not args.no_progress)
+                       plot=not args.no_plot, progress=not args.no_progress, imu=args.imu or "paper-table2",
+                       extra={"imu_given": args.imu is not None})
         module = importlib.import_module(REPRODUCTIONS[name][0])
         t0 = time.perf_counter()
         module.run(opts)

@@ -15,6 +15,9 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 
 M = TypeVar("M", bound="StrictModel")
 
+# The project's configuration files (scenarios, IMU presets, agents, sensors, flight plans).
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
 
 class ConfigError(ValueError):
     """A configuration that cannot be used; the message names every offending key."""
@@ -58,6 +61,21 @@ def read_yaml_mapping(path: str | Path, what: str = "a mapping of keys to values
     return data
 
 
+def deep_merge(base: dict, changes: dict) -> dict:
+    """``base`` with ``changes`` merged in, nested mappings merged key by key; a dotted key
+    (``"flight.navigator.mode"``) is the nested one. Neither argument is modified."""
+    out = dict(base)
+    for key, value in changes.items():
+        if isinstance(key, str) and "." in key:
+            head, rest = key.split(".", 1)
+            key, value = head, {rest: value}
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
 def format_validation_error(exc: ValidationError, source: str) -> str:
     lines = [f"{source}: invalid configuration"]
     for err in exc.errors():
@@ -69,4 +87,4 @@ def format_validation_error(exc: ValidationError, source: str) -> str:
     return "\n".join(lines)
 
 
-__all__ = ["StrictModel", "ConfigError", "format_validation_error"]
+__all__ = ["StrictModel", "ConfigError", "CONFIG_DIR", "deep_merge", "read_yaml_mapping", "format_validation_error"]

@@ -7,15 +7,21 @@ the truth errors of the navigation solution, the stars each sensor saw, the filt
 consistency figures (normalised estimation errors squared, NEES) and the loss of eq. 26.
 
 Per IMU step (0.1 s): the truth advances under the active segment's command and gives the exact
-IMU increments (:mod:`hale_env.sim.trajectory`); the IMU adds its constant bias and white noise
-(:mod:`hale_env.sim.imu`); the INS compensates the filter's bias estimates and mechanises
-(:mod:`hale_env.nav.sins`); the transition matrix accumulates F (:mod:`hale_env.nav.kalman`).
+IMU increments (:mod:`hale_env.sim.trajectory`); the IMU corrupts them with its error model
+(:func:`hale_env.sim.imu.imu_measure`: turn-on biases, bias instability, random walks, scale
+factor, misalignment, g-sensitivity); the INS compensates the filter's bias estimates and
+mechanises (:mod:`hale_env.nav.sins`); the transition matrix accumulates F
+(:mod:`hale_env.nav.kalman`).
 Per update (0.5 s): the covariance is propagated; the sensors observe the catalogue from the true
 state (refracted, in the field, with noise); the navigator forms its star measurement
 (:mod:`hale_env.nav.navigator`) and the altimeter's; the filter updates, feeds back and resets.
 
-Randomness (DESIGN.md): four streams spawned from one SeedSequence(seed): IMU (biases and
-sample noise), star sensor noise, altimeter noise, initial errors. Changing the sensor selection
+The filter knows its IMU through an :class:`~hale_env.nav.kalman.InertialErrorModel` made from
+the spec sheet by :func:`filter_imu_model`; what it does not model is process noise by a
+written rule (there).
+
+Randomness (DESIGN.md): four streams spawned from one SeedSequence(seed): IMU (its per-flight
+errors and sample noise), star sensor noise, altimeter noise, initial errors. Changing the sensor selection
 changes only what the star stream is used for, never the IMU noise of the flight. Same seed and
 same calls give bit-identical results.
 """
@@ -32,22 +38,25 @@ from pydantic import Field
 
 from .atmosphere import MODEL_CODE, refraction_coefficients_kernel
 from .config import StrictModel
-from .earth import OMEGA_IE, radii
+from .earth import OMEGA_IE, normal_gravity, radii
 from .nav.cns import correct_refraction_kernel
-from .nav.kalman import (F_matrix, IDX_ACCEL, IDX_ATT, IDX_GYRO, IDX_POS, IDX_VEL, N_STATES, cholesky_lower,
-                         accumulate_transition, process_noise, propagate)
+from .nav.kalman import (FM_DECAY_A, FM_DECAY_G, FM_INV_TAU_A, FM_INV_TAU_G, FM_Q_ACCEL, FM_Q_GYRO, F_matrix,
+                         IDX_ACCEL, IDX_ACCEL_GM, IDX_ATT, IDX_GYRO, IDX_GYRO_GM, IDX_POS, IDX_VEL, N_STATES,
+                         InertialErrorModel, accumulate_transition, bias_process_noise, cholesky_lower,
+                         process_noise, propagate, unmodelled_process_noise)
 from .nav.navigator import MODE_CODE, NavigatorConfig, altimeter_update, star_information, star_sigma, star_update
 from .nav.sins import HIST_SIZE, init_history, shift_history, sins_step
 from .nav.sins import _matmul3 as _matmul  # the one 3x3 product of the hot loops (out must not alias)
 from .rotation import (C_e_n_kernel, C_i_e_kernel, C_n_b_from_euler, euler_from_C_n_b_kernel, rotvec_to_dcm_kernel)
-from .sim.imu import AltimeterConfig, IMUConfig, draw_imu_biases, process_noise_psd
+from .sim.imu import (DEG_PER_H_PER_G, DEG_PER_H_PER_SQRT_H, DEG_PER_SQRT_H, PPM, UG_PER_SQRT_H, UG_PER_SQRT_HZ,
+                      AltimeterConfig, IMUConfig, draw_imu, imu_measure)
 from .sim.star_sensor import N_SENSORS, StarSensorConfig, StarSensors, observe_kernel, perturb_direction_kernel
 from .sim.sensor_sky import SK_EXCLUDED, SK_IN_MOON, SK_IN_SUN, SK_LOW, SK_MAG, SK_SIZE, ExclusionConfig, sensor_sky_kernel
 from .sim.trajectory import (S_EULER, S_POS, S_T, S_VEL, TRUTH_SIZE, FlightPlanConfig, segment_index, segment_table,
                              truth_C_b_n, truth_imu_step, truth_init)
 from .sky.background import SkyBackgroundConfig, params as background_params
 from .sky.ephemeris import Ephemeris, aircraft_position_i, moon_direction_from, sun_moon_at
-from .units import ARCSEC, DEG, G0
+from .units import ARCSEC, DEG, DEG_PER_HOUR, G0, MICRO_G
 
 MAX_STARS = 256  # stars per update, all sensors; far above the ~25 at M = 8.0
 
@@ -242,9 +251,9 @@ def autopilot(truth, guide, speed, dt):
 def advance_kernel(n_steps, dt, update_every, mode, A0,
                    seg_t, seg_bank, seg_pitch, seg_roll_rate, seg_pitch_rate, speed, guide_mode, guide,
                    sky_on, eph_t, eph_sun, eph_moon, eph_frac, use_background, bg_params, excl_params,
-                   truth, hist_true, C_ins, vel_ins, pos_ins, hist_ins, eps_hat, nabla_hat,
+                   truth, hist_true, C_ins, vel_ins, pos_ins, hist_ins, bias_hat, imu_sums,
                    x, P, Phi_acc, sub_step,
-                   eps, nabla, sigma_gyro, sigma_accel, q_gyro, q_accel, rng_imu,
+                   imu_p, imu_s, rng_imu, fm,
                    index, C_b_s, tan_half_fov, mag_limit, active, sigma_star, rng_star,
                    true_alpha_A, true_model, nav_alpha_A, nav_model, star_r2,
                    sigma_alt, bias_alt, alt_r2, rng_alt, q_vertical, records):
@@ -253,12 +262,14 @@ def advance_kernel(n_steps, dt, update_every, mode, A0,
     dth = np.empty(3)
     dv = np.empty(3)
     f_n = np.empty(3)
-    F = np.zeros((N_STATES, N_STATES))
-    Qd = np.empty((N_STATES, N_STATES))
-    work = np.empty((N_STATES, N_STATES))
-    L = np.zeros((N_STATES, N_STATES))
-    hvec = np.empty(N_STATES)
-    kwork = np.empty(2 * N_STATES)
+    n_x = P.shape[0]  # 15 states, or 21 with the Gauss-Markov parts
+    F = np.zeros((n_x, n_x))
+    Qd = np.empty((n_x, n_x))
+    work = np.empty((n_x, n_x))
+    L = np.zeros((n_x, n_x))
+    hvec = np.empty(n_x)
+    kwork = np.empty(2 * n_x)
+    dv_off = np.empty(3)
     theta_map = np.empty((3, 3))
     C_bn_true = np.empty((3, 3))
     C_nb_true = np.empty((3, 3))
@@ -306,13 +317,19 @@ def advance_kernel(n_steps, dt, update_every, mode, A0,
             bank_t, pitch_t = autopilot(truth, guide, speed, dt)
             truth_imu_step(truth, hist_true, bank_t, pitch_t, guide[G_ROLL_RATE], guide[G_PITCH_RATE],
                            speed, dt, dth, dv)
+        imu_measure(imu_p, imu_s, rng_imu, dth, dv, dt)
         for a in range(3):
-            dth[a] += (eps[a] + sigma_gyro * rng_imu.standard_normal() - eps_hat[a]) * dt
+            imu_sums[a] += dth[a]
+            imu_sums[3 + a] += dv[a]
+        # the INS compensates its estimates: constant parts, and the Gauss-Markov parts decaying
         for a in range(3):
-            dv[a] += (nabla[a] + sigma_accel * rng_imu.standard_normal() - nabla_hat[a]) * dt
+            dth[a] -= (bias_hat[a] + bias_hat[6 + a]) * dt
+            dv[a] -= (bias_hat[3 + a] + bias_hat[9 + a]) * dt
+            bias_hat[6 + a] *= fm[FM_DECAY_G]
+            bias_hat[9 + a] *= fm[FM_DECAY_A]
         # --- INS and the transition matrix ---------------------------------------------------
         sins_step(C_ins, vel_ins, pos_ins, hist_ins, dth, dv, dt, f_n)
-        F_matrix(pos_ins, vel_ins, f_n, C_ins, F, False, True)
+        F_matrix(pos_ins, vel_ins, f_n, C_ins, F, False, True, fm[FM_INV_TAU_G], fm[FM_INV_TAU_A])
         accumulate_transition(Phi_acc, F, dt)
         sub_step[0] += 1
         if sub_step[0] < update_every:
@@ -320,11 +337,18 @@ def advance_kernel(n_steps, dt, update_every, mode, A0,
         sub_step[0] = 0
 
         # --- the update epoch ------------------------------------------------------------------
-        process_noise(C_ins, q_gyro, q_accel, update_every * dt, Qd)
-        Qd[IDX_VEL + 2, IDX_VEL + 2] += q_vertical * update_every * dt
+        T_upd = update_every * dt
+        process_noise(C_ins, fm[FM_Q_GYRO], fm[FM_Q_ACCEL], T_upd, Qd)
+        Qd[IDX_VEL + 2, IDX_VEL + 2] += q_vertical * T_upd
+        bias_process_noise(Qd, fm, T_upd)
+        g_T = normal_gravity(pos_ins[0], pos_ins[2]) * T_upd
+        dv_off[0], dv_off[1], dv_off[2] = imu_sums[3], imu_sums[4], imu_sums[5] - g_T
+        unmodelled_process_noise(Qd, fm, imu_sums[0:3], dv_off)
+        for r in range(6):
+            imu_sums[r] = 0.0
         propagate(P, Phi_acc, Qd, work)
-        for r in range(N_STATES):
-            for c in range(N_STATES):
+        for r in range(n_x):
+            for c in range(n_x):
                 Phi_acc[r, c] = 1.0 if r == c else 0.0
         t = truth[S_T]
         A = A0 + OMEGA_IE * t
@@ -406,14 +430,17 @@ def advance_kernel(n_steps, dt, update_every, mode, A0,
             vel_ins[r] += dvel[r]
             pos_ins[r] += dpos[r]
             phi[r] = x[IDX_ATT + r]
-            eps_hat[r] += x[IDX_GYRO + r]
-            nabla_hat[r] += x[IDX_ACCEL + r]
+            bias_hat[r] += x[IDX_GYRO + r]
+            bias_hat[3 + r] += x[IDX_ACCEL + r]
+            if n_x > N_STATES:
+                bias_hat[6 + r] += x[IDX_GYRO_GM + r]
+                bias_hat[9 + r] += x[IDX_ACCEL_GM + r]
         # C_b^n(INS) = (I - [Phi x]) C_b^n  ->  C_b^n = exp([Phi x]) C_b^n(INS)
         rotvec_to_dcm_kernel(phi, E)
         _matmul(E, C_ins, T3)
         C_ins[:, :] = T3
         shift_history(hist_ins, dvel, dpos)
-        for r in range(N_STATES):
+        for r in range(n_x):
             x[r] = 0.0
 
         # --- record ------------------------------------------------------------------------
@@ -510,6 +537,48 @@ def _to_record(rows: np.ndarray) -> FlightRecord:
     )
 
 
+def filter_imu_model(cfg: IMUConfig) -> InertialErrorModel:
+    """The filter's model of an IMU of spec ``cfg`` (what a navigation engineer tunes from the
+    data sheet; the flight's own errors are drawn from the same spec, never told to the filter).
+
+    Modelled as the truth's class: the white noises (q = N^2), the turn-on biases (P0 = sigma^2),
+    the bias random walks (q = K^2, F = 0) and the Gauss-Markov instabilities (their own states,
+    F = -1/tau, q = 2 sigma^2 / tau, P0 = sigma^2).
+
+    Not modelled (no scale-factor, misalignment or g-sensitivity states), covered by this rule:
+
+    1. The part that is constant in b while the aircraft cruises, level or in a coordinated turn
+       (specific force ~1 g along body z), is a bias and is added to the bias states' P0: the
+       g-sensitivity at 1 g to each gyro axis, (sigma_G g)^2, and the z accelerometer's scale
+       factor at 1 g, (sigma_k g)^2. (The accelerometers' misalignment matrix is lower triangular,
+       see :mod:`hale_env.sim.imu`, so 1 g along z couples into no other axis.)
+    2. The part that follows the manoeuvre is white process noise per update, isotropic: for an
+       update interval with angle increment dtheta and velocity increment dv (both in b) and
+       dv_off = dv - g T z_b, the attitude gets (sigma_kg^2 + sigma_mg^2)|dtheta|^2 +
+       sigma_G^2 |dv_off|^2 and the velocity (sigma_ka^2 + sigma_ma^2)|dv_off|^2 per axis, bounds
+       of the variance of dK dtheta, G dv_off and dK_a dv_off for independent matrix elements.
+       It is zero in straight and level flight (dtheta ~ Earth rate x T) and bites in turns: a
+       90 deg turn with 300 ppm misreads the heading by 97".
+    """
+    g, a = cfg.gyro, cfg.accel
+    sig_gs = g.g_sensitivity_deg_per_h_per_g * DEG_PER_H_PER_G
+    p0_g = (g.turn_on_bias_deg_per_h * DEG_PER_HOUR) ** 2 + (sig_gs * G0) ** 2
+    p0_a = (a.turn_on_bias_ug * MICRO_G) ** 2
+    return InertialErrorModel(
+        q_gyro=(g.angle_random_walk_deg_per_sqrt_h * DEG_PER_SQRT_H) ** 2,
+        q_accel=(a.velocity_random_walk_ug_per_sqrt_hz * UG_PER_SQRT_HZ) ** 2,
+        p0_gyro_bias=(p0_g, p0_g, p0_g),
+        p0_accel_bias=(p0_a, p0_a, p0_a + (a.scale_factor_ppm * PPM * G0) ** 2),
+        q_gyro_rw=(g.rate_random_walk_deg_per_h_per_sqrt_h * DEG_PER_H_PER_SQRT_H) ** 2,
+        q_accel_rw=(a.bias_random_walk_ug_per_sqrt_h * UG_PER_SQRT_H) ** 2,
+        sigma_gyro_gm=g.bias_instability_deg_per_h * DEG_PER_HOUR, tau_gyro_gm=g.bias_correlation_time_s,
+        sigma_accel_gm=a.bias_instability_ug * MICRO_G, tau_accel_gm=a.bias_correlation_time_s,
+        unmodelled_gyro=(g.scale_factor_ppm * PPM) ** 2 + (g.misalignment_arcsec * ARCSEC) ** 2,
+        unmodelled_gsens=sig_gs ** 2,
+        unmodelled_accel=(a.scale_factor_ppm * PPM) ** 2 + (a.misalignment_arcsec * ARCSEC) ** 2,
+    )
+
+
 class Flight:
     """One seeded flight of the paper's navigator (layer 5).
 
@@ -568,9 +637,10 @@ class Flight:
         self.hist_true = np.empty(HIST_SIZE)
         init_history(self.hist_true, self.truth[S_VEL:S_VEL + 3], self.truth[S_POS:S_POS + 3])
 
-        # the IMU of this flight
-        self.eps, self.nabla = draw_imu_biases(cfg.imu, self._rng_imu)
-        self.q_gyro, self.q_accel = process_noise_psd(cfg.imu)
+        # the IMU of this flight (its errors, drawn), and the filter's model of it (from the spec)
+        self.imu_params, self.imu_state = draw_imu(cfg.imu, self._rng_imu)
+        self.imu_model = filter_imu_model(cfg.imu)
+        self._fm = self.imu_model.vector(self.dt)
 
         # the INS at t0, with the initial errors of Sec. 5.3.1
         ie = cfg.navigator.initial_error
@@ -585,14 +655,15 @@ class Flight:
         self.pos_ins = self.truth[S_POS:S_POS + 3] + err[6:9]
         self.hist_ins = np.empty(HIST_SIZE)
         init_history(self.hist_ins, self.vel_ins, self.pos_ins)
-        self.eps_hat = np.zeros(3)
-        self.nabla_hat = np.zeros(3)
+        # the INS's bias compensation: drift, bias (constant parts), drift, bias (Gauss-Markov parts)
+        self.bias_hat = np.zeros(12)
+        self._imu_sums = np.zeros(6)  # the update interval's measured dtheta and dv, for the unmodelled noise
 
         # the filter
-        self.x = np.zeros(N_STATES)
-        p0 = np.concatenate([sig**2, [cfg.imu.gyro_bias**2] * 3, [cfg.imu.accel_bias**2] * 3])
-        self.P = np.diag(p0)
-        self.Phi_acc = np.eye(N_STATES)
+        n_x = self.imu_model.n_states
+        self.x = np.zeros(n_x)
+        self.P = np.diag(np.concatenate([sig**2, self.imu_model.p0_biases()]))
+        self.Phi_acc = np.eye(n_x)
         self._sub = np.zeros(1, dtype=np.int64)
 
         r = cfg.sensors.refraction
@@ -639,9 +710,8 @@ class Flight:
             *self._seg, cfg.plan.speed_mps, 1 if guidance is not None else 0, guide,
             self.ephemeris is not None, *self._eph, cfg.sky_model == "background", self._bg, self._excl,
             self.truth, self.hist_true, self.C_ins, self.vel_ins, self.pos_ins, self.hist_ins,
-            self.eps_hat, self.nabla_hat, self.x, self.P, self.Phi_acc, self._sub,
-            self.eps, self.nabla, cfg.imu.gyro_noise, cfg.imu.accel_noise, self.q_gyro, self.q_accel,
-            self._rng_imu, s.index, s.C_b_s, s.tan_half_fov, np.ascontiguousarray(mags), active,
+            self.bias_hat, self._imu_sums, self.x, self.P, self.Phi_acc, self._sub,
+            self.imu_params, self.imu_state, self._rng_imu, self._fm, s.index, s.C_b_s, s.tan_half_fov, np.ascontiguousarray(mags), active,
             s.sigma, self._rng_star, *self._refr, self._star_r2,
             cfg.altimeter.noise_m, cfg.altimeter.bias_m, self._alt_r2, self._rng_alt,
             cfg.navigator.vertical_accel_psd, rows)
@@ -655,4 +725,4 @@ class Flight:
         return FlightRecord.concatenate(self._records) if self._records else _to_record(np.zeros((0, R_SIZE)))
 
 
-__all__ = ["FlightConfig", "FlightRecord", "Flight", "Guidance", "advance_kernel", "autopilot"]
+__all__ = ["FlightConfig", "FlightRecord", "Flight", "Guidance", "advance_kernel", "autopilot", "filter_imu_model"]

@@ -21,10 +21,10 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from .config import ConfigError, StrictModel, read_yaml_mapping
+from .config import CONFIG_DIR, ConfigError, StrictModel, deep_merge, read_yaml_mapping
 from .flight import FlightConfig
 
-SCENARIO_DIR = Path(__file__).resolve().parent.parent / "configs" / "scenarios"
+SCENARIO_DIR = CONFIG_DIR / "scenarios"
 
 
 class RangeDeg(StrictModel):
@@ -142,20 +142,6 @@ class ScenarioConfig(StrictModel):
         return int(round(self.episode_s / self.decision_interval_s))
 
 
-def _deep_merge(base: dict, changes: dict, path: str = "") -> dict:
-    out = dict(base)
-    for key, value in changes.items():
-        if "." in key:  # dotted override: "flight.navigator.mode"
-            head, rest = key.split(".", 1)
-            value = {rest: value}
-            key = head
-        if isinstance(value, dict) and isinstance(out.get(key), dict):
-            out[key] = _deep_merge(out[key], value, f"{path}{key}.")
-        else:
-            out[key] = value
-    return out
-
-
 def scenario_path(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml") and p.exists():
@@ -172,7 +158,7 @@ def load_scenario(name_or_path: str | Path = "paper-night", **overrides: Any) ->
     path = scenario_path(name_or_path)
     data = read_yaml_mapping(path)
     if overrides:
-        data = _deep_merge(data, overrides)
+        data = deep_merge(data, overrides)
     return ScenarioConfig.from_dict(data, source=f"scenario {path.stem}" + (" with overrides" if overrides else ""))
 
 

@@ -12,7 +12,8 @@ from hale_env.flight import Flight, FlightConfig, FlightRecord
 from hale_env.reproduce import day24, table3
 
 IDEAL = {
-    "imu": {"gyro_bias_deg_per_h": 0, "gyro_noise_deg_per_h": 0, "accel_bias_ug": 0, "accel_noise_ug": 0},
+    "imu": {"gyro": {"turn_on_bias_deg_per_h": 0, "angle_random_walk_deg_per_sqrt_h": 0},
+            "accel": {"turn_on_bias_ug": 0, "velocity_random_walk_ug_per_sqrt_hz": 0}},
     "altimeter": {"noise_m": 0},
     "navigator": {"mode": "ins_only",
                   "initial_error": {"velocity_mps": 0, "attitude_arcsec": 0, "position_arcsec": 0, "altitude_m": 0}},
@@ -60,14 +61,34 @@ def test_the_corrected_loss_is_smaller(table3_records):
 
 
 def test_the_filter_is_honest_over_twenty_seeds(table3_records, sensors):
-    """The seed-averaged NEES of position (2 dof) and attitude (3 dof) stays inside the two-sided
-    95 % chi-square band most of the time."""
+    """With Table 2's IMU the seed-averaged NEES of position (2 dof) and attitude (3 dof) stays
+    inside the two-sided 95 % chi-square band at least 85 % of the 28 800 update epochs of
+    seeds 0-19 (89.9 % and 93.4 %)."""
     extra = [table3.fly("corrected", s, sensors)[0] for s in range(10, 20)]
     c = table3.nees_consistency(table3_records["corrected"] + extra)
     for name, dof in (("position", 2), ("attitude", 3)):
         d = c[name]
-        assert d["fraction_inside"] > 0.8, f"{name} NEES inside its band only {d['fraction_inside']:.0%}"
+        assert d["fraction_inside"] >= 0.85, f"{name} NEES inside its band only {d['fraction_inside']:.1%}"
         assert abs(d["mean_nees"] - dof) < 0.3 * dof, f"{name} mean NEES {d['mean_nees']:.2f}, expected {dof}"
+
+
+@pytest.mark.parametrize("preset", ["paper-table2-markov", "navigation", "tactical", "mems"])
+def test_the_filter_is_honest_with_wandering_and_misreading_imus(sensors, preset):
+    """With bias instability, random walks, scale factor, misalignment and g-sensitivity in the
+    truth (and only their class, or the written rule, in the filter), the NEES of position and
+    attitude pooled over the first hour of 40 seeds stays within 30 % of its dof: neither
+    over- nor underconfident by more than a 40-seed sample can tell (the first hour, before the
+    turn, leaves each seed's horizontal accelerometer bias unlearned, so it is seed luck that
+    spreads the pool: seeds 0-19 draw a y-axis bias of chi-square 43 for 20 dof)."""
+    cfg = FlightConfig.from_dict({"imu": {"preset": preset}})
+    pos, att = [], []
+    for seed in range(40):
+        r = Flight(cfg, seed=seed, sensors=sensors).advance(3600.0)
+        assert r.covariance_ok.all() and np.isfinite(r.horizontal_error_m).all()
+        pos.append(np.mean(r.nees_position))
+        att.append(np.mean(r.nees_attitude))
+    for name, value, dof in (("position", np.mean(pos), 2), ("attitude", np.mean(att), 3)):
+        assert abs(value - dof) < 0.3 * dof, f"{preset}: pooled {name} NEES {value:.2f}, expected {dof}"
 
 
 def test_the_24_hour_flight_meets_the_papers_bounds(sensors):
@@ -95,13 +116,16 @@ def test_same_seed_same_flight_bit_for_bit(sensors):
     assert not np.array_equal(other.history().horizontal_error_m, ra.horizontal_error_m)
 
 
-def test_the_sensor_selection_does_not_change_the_imu_noise(sensors):
-    """The IMU's stream is its own: which sensors run changes the star draws only."""
-    a = Flight(seed=3, sensors=sensors)
-    b = Flight(seed=3, sensors=sensors)
+@pytest.mark.parametrize("preset", ["paper-table2", "tactical"])
+def test_the_sensor_selection_does_not_change_the_imu_noise(sensors, preset):
+    """The IMU's stream is its own: which sensors run changes the star draws only, never the
+    IMU's per-flight errors or its wandering biases."""
+    cfg = FlightConfig.from_dict({"imu": {"preset": preset}})
+    a = Flight(cfg, seed=3, sensors=sensors)
+    b = Flight(cfg, seed=3, sensors=sensors)
     a.advance(300.0, active_sensors=(True, True, True))
     b.advance(300.0, active_sensors=(False, True, False))
-    assert np.array_equal(a.eps, b.eps) and np.array_equal(a.nabla, b.nabla)
+    assert np.array_equal(a.imu_params, b.imu_params) and np.array_equal(a.imu_state, b.imu_state)
     assert a._rng_imu.bit_generator.state == b._rng_imu.bit_generator.state
     assert a._rng_alt.bit_generator.state == b._rng_alt.bit_generator.state
 
@@ -135,7 +159,8 @@ def test_without_stars_the_ins_drifts_and_with_them_it_does_not(sensors):
 
 @pytest.mark.parametrize("bad, key", [
     ({"navigator": {"mode": "kalman"}}, "navigator.mode"),
-    ({"imu": {"accel_bias_ug": -1}}, "imu.accel_bias_ug"),
+    ({"imu": {"accel": {"turn_on_bias_ug": -1}}}, "imu.accel.turn_on_bias_ug"),
+    ({"imu": {"preset": "fog"}}, "unknown IMU preset 'fog'"),
     ({"sensors": {"fov_deg": 0}}, "sensors.fov_deg"),
     ({"plan": {"h_m": 30000}}, "plan.h_m"),
     ({"plann": {}}, "plann: unknown key"),

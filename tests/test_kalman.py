@@ -304,14 +304,21 @@ def test_five_imu_steps_at_constant_F_match_discretize_over_half_a_second():
                                                                       elements=st.floats(-1, 1)),
        st.floats(1e-3, 1.0))
 def test_accumulate_transition_is_I_plus_F_dt_times_Phi_for_any_F_on_the_pattern(Phi0, values, dt):
-    F = np.zeros((N, N))
-    F[kf.F_PATTERN] = values
+    check_accumulate(Phi0, values, dt, kf.F_PATTERN, terms=16)
+
+
+def check_accumulate(Phi0, values, dt, pattern, terms):
+    """accumulate_transition(Phi0, F, dt) = (I + F dt) Phi0 for F with ``values`` on ``pattern``:
+    ``terms`` products and sums per entry, each a relative rounding of eps or an absolute
+    subnormal step."""
+    n = pattern.shape[0]
+    F = np.zeros((n, n))
+    F[pattern] = values
     Phi_acc = Phi0.copy()
     kf.accumulate_transition(Phi_acc, F, dt)
-    expected = (np.eye(N) + F * dt) @ Phi0
-    # 16 products and sums per entry: relative rounding eps each, or an absolute subnormal step
-    bound = 32 * EPS * (np.abs(np.eye(N) + F * dt) @ np.abs(Phi0)) + 32 * np.finfo(float).smallest_subnormal
-    assert (np.abs(Phi_acc - expected) <= bound).all(), "accumulate_transition misses an entry of F_PATTERN"
+    expected = (np.eye(n) + F * dt) @ Phi0
+    bound = 2 * terms * EPS * (np.abs(np.eye(n) + F * dt) @ np.abs(Phi0)) + 2 * terms * np.finfo(float).smallest_subnormal
+    assert (np.abs(Phi_acc - expected) <= bound).all(), "accumulate_transition misses an entry of the pattern"
 
 
 # --- process noise ------------------------------------------------------------------------------
@@ -399,6 +406,93 @@ def test_propagate_is_Phi_P_Phi_transpose_plus_Qd_and_exactly_symmetric(structur
     bound = 4 * N * EPS * (np.abs(Phi) @ np.abs(P0) @ np.abs(Phi).T) + EPS * np.abs(Qd)
     assert (np.abs(P - expected) <= bound).all(), "propagate is not Phi P Phi^T + Qd"
     assert np.array_equal(P, P.T), "propagate left P asymmetric"
+
+
+# --- the Gauss-Markov states (21 states) ---------------------------------------------------------
+
+N21 = kf.N_STATES_MARKOV
+INV_TAU_G, INV_TAU_A = 1.0 / 300.0, 1.0 / 1000.0
+
+
+def F21_of(truth, earth_terms=True):
+    F = np.zeros((N21, N21))
+    kf.F_matrix(truth.pos, truth.v, truth.C @ truth.f_b, truth.C, F, False, earth_terms, INV_TAU_G, INV_TAU_A)
+    return F
+
+
+def test_the_gauss_markov_states_enter_like_the_constant_biases_and_decay_at_minus_one_over_tau():
+    """d(dv)/dt = ... + C_b^n (nabla + nabla_gm), d(Phi)/dt = ... - C_b^n (eps + eps_gm) (eq. 43 for
+    the sum), d(x_gm)/dt = -x_gm / tau; the 15-state block is F_matrix's own, and nothing is set
+    outside F_PATTERN_MARKOV."""
+    for truth in STATES:
+        F = F21_of(truth)
+        np.testing.assert_array_equal(F[:N, :N], F_of(truth, earth_terms=True))
+        np.testing.assert_array_equal(F[0:3, kf.IDX_ACCEL_GM:kf.IDX_ACCEL_GM + 3], F[0:3, kf.IDX_ACCEL:kf.IDX_ACCEL + 3])
+        np.testing.assert_array_equal(F[3:6, kf.IDX_GYRO_GM:kf.IDX_GYRO_GM + 3], F[3:6, kf.IDX_GYRO:kf.IDX_GYRO + 3])
+        np.testing.assert_array_equal(np.diag(F)[15:18], -INV_TAU_G)
+        np.testing.assert_array_equal(np.diag(F)[18:21], -INV_TAU_A)
+        assert not ((F != 0) & ~kf.F_PATTERN_MARKOV).any(), "F_matrix wrote outside F_PATTERN_MARKOV"
+        assert not F[15:, :15].any() and not F[6:15, 15:].any()
+
+
+@settings(max_examples=50, deadline=None)
+@given(arrays(np.float64, (N21, N21), elements=st.floats(-1, 1)),
+       arrays(np.float64, int(kf.F_PATTERN_MARKOV.sum()), elements=st.floats(-1, 1)), st.floats(1e-3, 1.0))
+def test_accumulate_transition_with_gauss_markov_states_is_I_plus_F_dt_times_Phi(Phi0, values, dt):
+    check_accumulate(Phi0, values, dt, kf.F_PATTERN_MARKOV, terms=20)
+
+
+def test_propagate_with_decaying_bias_rows_is_Phi_P_Phi_transpose_plus_Qd():
+    """Trailing diagonal rows (1 for the constant biases, exp(-T/tau) for the Gauss-Markov parts)
+    take the short path; the result is still Phi P Phi^T + Qd, exactly symmetric, and with unit
+    diagonals it is bit-identical to the identity-row case."""
+    rng = np.random.default_rng(9)
+    F = F21_of(STATES[1])
+    Phi = np.eye(N21)
+    for _ in range(5):
+        kf.accumulate_transition(Phi, F, DT_IMU)
+    assert np.all(np.diag(Phi)[15:18] < 1.0) and not (Phi[15:] - np.diag(np.diag(Phi))[15:]).any()
+    D21 = np.diag(np.concatenate([np.diag(D), np.diag(D)[9:15]]))
+    P0 = D21 @ random_spd(rng, N21, 3) @ D21
+    P0 = 0.5 * (P0 + P0.T)  # exactly symmetric, as propagate requires
+    Qd = np.diag(rng.uniform(0.5, 1.0, N21)) * np.diag(D21) ** 2 * 1e-6
+    P = P0.copy()
+    kf.propagate(P, Phi, Qd, np.empty((N21, N21)))
+    expected = Phi @ P0 @ Phi.T + Qd
+    bound = 4 * N21 * EPS * (np.abs(Phi) @ np.abs(P0) @ np.abs(Phi).T) + EPS * np.abs(Qd)
+    assert (np.abs(P - expected) <= bound).all(), "propagate is not Phi P Phi^T + Qd with decaying rows"
+    assert np.array_equal(P, P.T)
+
+
+def test_the_bias_process_noise_is_q_T_on_the_bias_states_only():
+    model = kf.InertialErrorModel(q_gyro=1e-12, q_accel=1e-8, p0_gyro_bias=(1e-12,) * 3, p0_accel_bias=(1e-8,) * 3,
+                                  q_gyro_rw=2e-16, q_accel_rw=3e-12, sigma_gyro_gm=1e-6, tau_gyro_gm=300.0,
+                                  sigma_accel_gm=2e-4, tau_accel_gm=1000.0)
+    assert model.n_states == N21
+    Qd = np.zeros((N21, N21))
+    kf.bias_process_noise(Qd, model.vector(0.1), 0.5)
+    expected = np.zeros(N21)
+    expected[9:12], expected[12:15] = 2e-16 * 0.5, 3e-12 * 0.5
+    expected[15:18] = 2 * 1e-12 / 300.0 * 0.5  # q = 2 sigma^2 / tau
+    expected[18:21] = 2 * 4e-8 / 1000.0 * 0.5
+    np.testing.assert_allclose(np.diag(Qd), expected, rtol=1e-15, atol=0)
+    assert not (Qd - np.diag(np.diag(Qd))).any()
+    # the stationary variance of the filter's Gauss-Markov state is its sigma^2: P = phi^2 P + q T
+    phi = 1.0 - 0.5 / 300.0
+    assert (2 * 1e-12 / 300.0 * 0.5) / (1.0 - phi ** 2) == pytest.approx(1e-12, rel=2e-3)
+
+
+def test_the_unmodelled_noise_is_zero_in_straight_and_level_flight_and_grows_with_the_turn():
+    fm = kf.InertialErrorModel(q_gyro=0.0, q_accel=0.0, p0_gyro_bias=(0.0,) * 3, p0_accel_bias=(0.0,) * 3,
+                               unmodelled_gyro=1e-7, unmodelled_gsens=1e-12, unmodelled_accel=2e-7).vector(0.1)
+    Qd = np.zeros((N, N))
+    kf.unmodelled_process_noise(Qd, fm, np.zeros(3), np.zeros(3))
+    assert not Qd.any()
+    turn = np.array([0.0, 0.0, 0.75 * math.pi / 180.0 * 0.5])  # half a second of the paper's turn
+    kf.unmodelled_process_noise(Qd, fm, turn, np.array([0.0, 0.3, 0.0]))
+    np.testing.assert_allclose(np.diag(Qd)[3:6], 1e-7 * turn[2] ** 2 + 1e-12 * 0.09, rtol=1e-14)
+    np.testing.assert_allclose(np.diag(Qd)[0:3], 2e-7 * 0.09, rtol=1e-14)
+    assert not np.diag(Qd)[6:].any()
 
 
 # --- measurement updates -------------------------------------------------------------------------

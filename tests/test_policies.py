@@ -429,8 +429,8 @@ def test_greedy_reads_the_estimate_and_never_the_truth():
         with pytest.MonkeyPatch.context() as mp:
             mp.setattr(f, "truth", fake)
             mp.setattr(f, "hist_true", np.full_like(f.hist_true, np.nan))
-            mp.setattr(f, "eps", np.full(3, np.nan))  # the true IMU biases
-            mp.setattr(f, "nabla", np.full(3, np.nan))
+            mp.setattr(f, "imu_params", np.full_like(f.imu_params, np.nan))  # the true IMU errors
+            mp.setattr(f, "imu_state", np.full_like(f.imu_state, np.nan))
             mp.setattr(f, "_records", [])
             mp.setattr(u, "_last", None)  # the last record holds the truth errors
             mp.setattr(u, "_history", {})

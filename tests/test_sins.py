@@ -1,6 +1,5 @@
 """The strapdown mechanisation: an ideal IMU keeps it on the truth, its errors follow the textbook
-laws of an unaided INS (Schuler), and the IMU error model adds exactly what it is configured to.
-"""
+laws of an unaided INS (Schuler). The IMU error model is tested in test_imu.py."""
 
 import math
 
@@ -8,10 +7,8 @@ import numpy as np
 import pytest
 
 from hale_env import earth
-from hale_env.config import ConfigError
 from hale_env.nav import sins
 from hale_env.rotation import rotation_angle
-from hale_env.sim import imu
 from hale_env.sim import trajectory as tj
 from hale_env.units import ARCSEC, DEG, DEG_PER_HOUR, MICRO_G
 
@@ -197,93 +194,3 @@ def test_east_gyro_drift_gives_the_textbook_latitude_ramp():
     assert dev < bend + 0.01, f"off -eps (t - sin(w_s t)/w_s) by {dev:.3f} eps T (allowed {bend + 0.01:.3f})"
     assert dev_bent < 0.01, f"off the Earth-rate-bent ramp by {dev_bent:.4f} eps T"
     assert 1.9 < drift_km < 2.3, f"0.01 deg/h should drift ~1.1 km/h, got {drift_km:.2f} km in 2 h"
-
-
-# --- the IMU error model ------------------------------------------------------------------------
-
-
-def test_corrupt_increments_adds_exactly_the_bias_and_noise():
-    rng = np.random.default_rng(3)
-    dtheta, dv = rng.normal(size=3) * 1e-3, rng.normal(size=3)
-    eps, nabla, w_g, w_a = (rng.normal(size=3) * s for s in (1e-7, 1e-4, 1e-7, 1e-4))
-    out_t, out_v = np.empty(3), np.empty(3)
-    imu.corrupt_increments(dtheta, dv, eps, nabla, w_g, w_a, DT, out_t, out_v)
-    np.testing.assert_array_equal(out_t, dtheta + (eps + w_g) * DT)
-    np.testing.assert_array_equal(out_v, dv + (nabla + w_a) * DT)
-    a, b = dtheta.copy(), dv.copy()
-    imu.corrupt_increments(a, b, eps, nabla, w_g, w_a, DT, a, b)  # in place
-    np.testing.assert_array_equal(a, out_t)
-    np.testing.assert_array_equal(b, out_v)
-
-
-def test_drawn_biases_and_noise_have_the_configured_sigmas():
-    cfg = imu.IMUConfig()
-    assert cfg.gyro_bias == pytest.approx(0.01 * DEG / 3600.0) and cfg.accel_bias == pytest.approx(10e-6 * 9.80665)
-    rng = np.random.default_rng(2022)
-    # biases: 20 000 flights x 3 axes; the sample sigma of N normals has a relative spread of
-    # 1/sqrt(2N) = 0.29 %: allow 4 of those
-    draws = [imu.draw_imu_biases(cfg, rng) for _ in range(20000)]
-    eps = np.array([d[0] for d in draws]).ravel()
-    nabla = np.array([d[1] for d in draws]).ravel()
-    for x, sigma, name in ((eps, cfg.gyro_bias, "gyro bias"), (nabla, cfg.accel_bias, "accel bias")):
-        tol = 4.0 / math.sqrt(2 * x.size)
-        assert x.std() / sigma == pytest.approx(1.0, abs=tol), f"{name} sigma {x.std() / sigma:.4f} of configured"
-        assert abs(x.mean()) < 4.0 * sigma / math.sqrt(x.size), f"{name} is not zero-mean"
-    # noise: 100 000 samples x 3 axes, white (lag-1 correlation within 4/sqrt(N)) and the gyro
-    # and accelerometer streams independent
-    w_g, w_a = imu.draw_imu_noise(cfg, rng, 100_000)
-    assert w_g.shape == (100_000, 3) and w_a.shape == (100_000, 3)
-    for x, sigma, name in ((w_g, cfg.gyro_noise, "gyro noise"), (w_a, cfg.accel_noise, "accel noise")):
-        n = x.size
-        assert x.std() / sigma == pytest.approx(1.0, abs=4.0 / math.sqrt(2 * n)), f"{name} sigma"
-        for axis in range(3):
-            r = np.corrcoef(x[1:, axis], x[:-1, axis])[0, 1]
-            assert abs(r) < 4.0 / math.sqrt(x.shape[0]), f"{name} axis {axis} is not white: lag-1 r = {r:.4f}"
-    r = np.corrcoef(w_g.ravel(), w_a.ravel())[0, 1]
-    assert abs(r) < 4.0 / math.sqrt(w_g.size), f"gyro and accelerometer noise correlated, r = {r:.4f}"
-    # the same seed gives the same draws
-    assert np.array_equal(imu.draw_imu_noise(cfg, np.random.default_rng(5), 10)[0],
-                          imu.draw_imu_noise(cfg, np.random.default_rng(5), 10)[0])
-
-
-def test_process_noise_psd_is_the_variance_growth_of_the_integrated_noise():
-    # q = sigma^2 dt per axis (SPEC A17): the noise of the angle (velocity) summed over n samples
-    # has variance q n dt. 4000 runs of 100 samples: sample variance within 4 sqrt(2/N)
-    cfg = imu.IMUConfig()
-    q_g, q_a = imu.process_noise_psd(cfg)
-    assert q_g == pytest.approx((0.005 * DEG_PER_HOUR) ** 2 * 0.1, rel=1e-15)
-    assert q_a == pytest.approx((5.0 * MICRO_G) ** 2 * 0.1, rel=1e-15)
-    rng = np.random.default_rng(11)
-    n, runs = 100, 4000
-    sums_g = np.empty((runs, 3))
-    sums_a = np.empty((runs, 3))
-    for r in range(runs):
-        w_g, w_a = imu.draw_imu_noise(cfg, rng, n)
-        sums_g[r] = w_g.sum(axis=0) * cfg.dt
-        sums_a[r] = w_a.sum(axis=0) * cfg.dt
-    tol = 4.0 * math.sqrt(2.0 / sums_g.size)
-    assert sums_g.var() / (q_g * n * cfg.dt) == pytest.approx(1.0, abs=tol), "angle random walk != q_gyro t"
-    assert sums_a.var() / (q_a * n * cfg.dt) == pytest.approx(1.0, abs=tol), "velocity random walk != q_accel t"
-
-
-def test_zero_grade_imu_is_perfect():
-    cfg = imu.IMUConfig(gyro_bias_deg_per_h=0, gyro_noise_deg_per_h=0, accel_bias_ug=0, accel_noise_ug=0)
-    rng = np.random.default_rng(0)
-    assert all(np.all(x == 0.0) for x in imu.draw_imu_biases(cfg, rng))
-    assert all(np.all(x == 0.0) for x in imu.draw_imu_noise(cfg, rng, 10))
-
-
-def test_bad_imu_and_altimeter_configs_name_the_field():
-    for cls, data, key in (
-        (imu.IMUConfig, {"gyro_bias_deg_per_h": -0.01}, "gyro_bias_deg_per_h"),
-        (imu.IMUConfig, {"gyro_noise_deg_per_h": -1}, "gyro_noise_deg_per_h"),
-        (imu.IMUConfig, {"accel_bias_ug": -10}, "accel_bias_ug"),
-        (imu.IMUConfig, {"accel_noise_ug": "lots"}, "accel_noise_ug"),
-        (imu.IMUConfig, {"rate_hz": 0}, "rate_hz"),
-        (imu.IMUConfig, {"gyro_drift": 0.01}, "gyro_drift"),
-        (imu.AltimeterConfig, {"noise_m": -1}, "noise_m"),
-    ):
-        with pytest.raises(ConfigError) as err:
-            cls.from_dict(data)
-        assert key in str(err.value), f"{data}: message does not name {key}:\n{err.value}"
-    assert imu.IMUConfig().dt == 0.1 and imu.AltimeterConfig().noise_m == 10.0

@@ -215,6 +215,27 @@ def test_a_model_of_another_space_is_an_error_saying_which_and_how(trained):
         load_model(trained["ppo"], env=OtherObservation())
 
 
+def test_a_model_whose_scenario_has_changed_since_training_is_refused(trained, tmp_path):
+    """The metadata records the scenario as resolved at training; when the same scenario (name and
+    overrides) resolves to something else now (its IMU, say), the model no longer fits and
+    loading it as a policy is a ValueError naming what changed and the command to retrain."""
+    src = trained["maskable-ppo"]
+    env = gym.make(JOINT, scenario="day-cruise", **SHORT)
+    assert SB3Policy.load(src, env).metadata["scenario_config"]["flight"]["imu"]["preset"] == "tactical"
+    meta = read_metadata(src)
+    for name, change, says in (
+            ("stale", lambda m: m["scenario_config"]["flight"]["imu"]["gyro"].update(turn_on_bias_deg_per_h=0.01),
+             r"no longer fits: scenario 'day-cruise' has changed since it was trained: "
+             r"flight\.imu\.gyro\.turn_on_bias_deg_per_h; retrain it \(hale-env train --algo maskable-ppo"),
+            ("old", lambda m: m.pop("scenario_config"), "records no scenario configuration")):
+        m = json.loads(json.dumps(meta))
+        change(m)
+        (tmp_path / f"{name}.zip").write_bytes(src.read_bytes())
+        (tmp_path / f"{name}.json").write_text(json.dumps(m))
+        with pytest.raises(ValueError, match=says):
+            SB3Policy.load(tmp_path / f"{name}.zip", env)
+
+
 def test_hyperparameter_files_are_validated_naming_the_key(tmp_path):
     for algo in ALGOS:  # the shipped files load for every id
         for env_id in (SENSORS, MANOEUVRE, JOINT):

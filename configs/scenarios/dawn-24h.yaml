@@ -1,7 +1,7 @@
 # A full day through both twilights: 24 h on a racetrack (2 h legs out and back, so the aircraft
 # stays near its start) from dusk (local solar 18:00) through the night, dawn, the day and the
 # next dusk, at 15 km between 20 and 50 N. Real sun and moon, the sky-background model,
-# exclusions, budget 2 of 3, the tactical-grade IMU of day-cruise. What it represents: the
+# exclusions, budget 2 of 3, the tactical-grade IMU of day-cruise (configs/imu/tactical.yaml). What it represents: the
 # all-day endurance problem the paper is about, with the limiting magnitude following the sky
 # instead of the paper's fixed schedule.
 name: dawn-24h
@@ -24,8 +24,4 @@ max_active_sensors: 2
 flight:
   sky_model: background
   navigator: {mode: corrected}
-  imu:
-    gyro_bias_deg_per_h: 1.0
-    gyro_noise_deg_per_h: 20.0
-    accel_bias_ug: 50.0
-    accel_noise_ug: 50.0
+  imu: {preset: tactical}

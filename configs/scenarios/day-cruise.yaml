@@ -4,16 +4,19 @@
 # sensor's limiting magnitude (M = 8.0 at night, 6.5 at 90 deg from a sun 30 deg high), the sun
 # (30 deg), moon (10 deg) and horizon (10 deg) exclusion zones apply, and the power budget
 # allows two of the three sensors at a time.
-# What it represents: a HALE UAV's daytime leg with a tactical-grade IMU (1 deg/h gyro bias,
-# 0.1 deg/sqrt(h) angle random walk, i.e. 20 deg/h per 0.1 s sample, 50 ug accelerometers), whose
-# attitude drifts arcseconds between star updates: here how many stars the running sensors see,
-# and whether one of them sits in the sun's zone, decides the navigation error. Over 10 seeds the
-# best fixed pair (I+II, away from the sun) and the worst (I+III) differ by about 3 times.
+# What it represents: a HALE UAV's daytime leg with the tactical-grade IMU of configs/imu/tactical.yaml
+# (1 deg/h turn-on drift wandering by 0.3 deg/h with tau = 300 s, 0.1 deg/sqrt(h), 300 ppm and 20"
+# on both triads, 50 ug accelerometers wandering by 20 ug), whose attitude drifts arcseconds
+# between star updates and whose drift the filter must keep re-learning: here how many stars the
+# running sensors see, and whether one of them sits in the sun's zone, decides the navigation
+# error. Over seeds 1000-1009 the best fixed pair (II+III, 1722 m) and the worst (I+III, 3428 m)
+# differ by 2.0 times.
 # Reward: the interval's mean horizontal error in km plus 0.01 per arcsecond of its RMS attitude
 # error. The position error answers a sensor choice only after tens of minutes; the attitude
 # error answers it at once, and 1" of tilt leaks g x 4.8e-6 rad into the velocity, about 8.5 m of
 # position in ten minutes (g t^2 / 2), so 1" is weighted as 10 m. With the position alone, PPO
-# learned to run single sensors (13 % better than the fixed schedule); with this weight, 28 %.
+# learned to run single sensors (13 % better than the fixed schedule); with this weight, 28 %
+# (both with the earlier constant-bias IMU).
 name: day-cruise
 description: a 4 h daytime cruise, sky background, exclusions, budget 2 of 3
 sky: real
@@ -34,8 +37,4 @@ reward: {position_weight: 1.0, attitude_weight: 0.01}
 flight:
   sky_model: background
   navigator: {mode: corrected}
-  imu:
-    gyro_bias_deg_per_h: 1.0
-    gyro_noise_deg_per_h: 20.0
-    accel_bias_ug: 50.0
-    accel_noise_ug: 50.0
+  imu: {preset: tactical}

@@ -9,6 +9,16 @@ State (eq. 38), in this order (the ``IDX_*`` / ``SL_*`` constants below)::
     9-11  eps = [eps_x, eps_y, eps_z] gyro drift, rad/s, in b
     12-14 nabla = [nab_x, nab_y, nab_z] accelerometer bias, m/s^2, in b
 
+and, when the IMU model has a Gauss-Markov bias instability (:class:`InertialErrorModel`), six
+more (21 states)::
+
+    15-17 eps_gm                      the gyro drift's first-order Gauss-Markov part, rad/s, in b
+    18-20 nabla_gm                    the accelerometer bias's Gauss-Markov part, m/s^2, in b
+
+States 9-14 then hold the constant (turn-on) part and any random walk; 15-20 decay with
+F = -1/tau and are driven by q = 2 sigma^2 / tau (PSINS' etm.m form), so the filter's bias model
+has the truth's class. Every kernel takes n from the arrays it is given (15 or 21).
+
 eps and nabla are the drift and bias still present in the IMU outputs the INS integrates
 (measured minus the INS's current compensation): the INS turns at w_ib^b + eps and senses
 f^b + nabla. That is the sign eq. 43 implies (+C_b^n nabla into dv, -C_b^n eps into Phi); the
@@ -72,6 +82,7 @@ vector one, a (n, n) array for :func:`propagate`. All arrays are float64 and C-c
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -80,7 +91,9 @@ from ..earth import OMEGA_IE, normal_gravity, radii
 
 # --- the state vector (eq. 38) ------------------------------------------------------------------
 N_STATES = 15
+N_STATES_MARKOV = 21
 IDX_VEL, IDX_ATT, IDX_POS, IDX_GYRO, IDX_ACCEL = 0, 3, 6, 9, 12
+IDX_GYRO_GM, IDX_ACCEL_GM = 15, 18
 IDX_LAT, IDX_LON, IDX_H = 6, 7, 8
 SL_VEL = slice(0, 3)
 SL_ATT = slice(3, 6)
@@ -115,6 +128,21 @@ F_PATTERN = _pattern()
 """The entries F_matrix may set (either flag); every other entry of F is zero. Rows 9-14 are zero
 (constant drift and bias, eq. 40) and column 7 (dlon) is zero (nothing depends on longitude)."""
 
+
+def _pattern_markov() -> np.ndarray:
+    P = np.zeros((N_STATES_MARKOV, N_STATES_MARKOV), dtype=bool)
+    P[:N_STATES, :N_STATES] = F_PATTERN
+    P[0:3, IDX_ACCEL_GM:IDX_ACCEL_GM + 3] = True
+    P[3:6, IDX_GYRO_GM:IDX_GYRO_GM + 3] = True
+    for i in range(IDX_GYRO_GM, N_STATES_MARKOV):
+        P[i, i] = True
+    return P
+
+
+F_PATTERN_MARKOV = _pattern_markov()
+"""The entries of the 21-state F: :data:`F_PATTERN`, the Gauss-Markov columns of the velocity
+(accelerometer) and attitude (gyro) rows, and the decay on the Gauss-Markov diagonal."""
+
 # Steps of the central differences that give the Earth model's slopes for ``earth_terms``.
 # Relative accuracy ~1e-9 (truncation (1e-4)^2 against O(1) curvature; rounding 1e-11).
 _DLAT = 1e-4  # rad
@@ -125,8 +153,11 @@ _DH = 1000.0  # m (normal gravity is linear in h)
 
 
 @njit(cache=True)
-def F_matrix(pos, vel, f_n, C_b_n, F_out, paper_F21=False, earth_terms=False):
-    """F_out = F (15 x 15) of eq. 40 at the INS state: F_N of SPEC 2.5 and F_S of eq. 43.
+def F_matrix(pos, vel, f_n, C_b_n, F_out, paper_F21=False, earth_terms=False, inv_tau_g=0.0, inv_tau_a=0.0):
+    """F_out = F (15 x 15, or 21 x 21 with the Gauss-Markov states) of eq. 40 at the INS state:
+    F_N of SPEC 2.5 and F_S of eq. 43; for 21 states also C_b^n into the velocity and -C_b^n
+    into the attitude rows from the Gauss-Markov parts, and their decay -1/tau (``inv_tau_g``,
+    ``inv_tau_a``: 1/tau of the gyro and accelerometer instability, 1/s).
 
     pos = [lat, lon, h] (rad, rad, m), vel = [vE, vN, vU] (m/s), f_n = C_b^n f^b = [fE, fN, fU]
     (m/s^2), C_b_n the INS attitude. Comments give the 1-based F(i,j) of SPEC 2.5.
@@ -150,8 +181,9 @@ def F_matrix(pos, vel, f_n, C_b_n, F_out, paper_F21=False, earth_terms=False):
     sec = 1.0 / c
     sec2 = sec * sec
     w = OMEGA_IE
-    for i in range(N_STATES):
-        for j in range(N_STATES):
+    n = F_out.shape[0]
+    for i in range(n):
+        for j in range(n):
             F_out[i, j] = 0.0
 
     # velocity rows: dv_dot = f^n x Phi - (2 w_ie + w_en) x dv - (2 dw_ie + dw_en) x v + C_b^n nabla
@@ -212,6 +244,15 @@ def F_matrix(pos, vel, f_n, C_b_n, F_out, paper_F21=False, earth_terms=False):
             F_out[i, IDX_ACCEL + j] = C_b_n[i, j]
             F_out[IDX_ATT + i, IDX_GYRO + j] = -C_b_n[i, j]
 
+    if n > N_STATES:
+        # the Gauss-Markov parts enter like the constant ones (eq. 43) and decay at -1/tau
+        for i in range(3):
+            for j in range(3):
+                F_out[i, IDX_ACCEL_GM + j] = C_b_n[i, j]
+                F_out[IDX_ATT + i, IDX_GYRO_GM + j] = -C_b_n[i, j]
+            F_out[IDX_GYRO_GM + i, IDX_GYRO_GM + i] = -inv_tau_g
+            F_out[IDX_ACCEL_GM + i, IDX_ACCEL_GM + i] = -inv_tau_a
+
     if earth_terms:
         # A term X/(R+h)^p has d/dlat = (d/dh) dR/dlat, so each column-7 correction is the R_M- and
         # R_N-parts of F(i,9) times dR_M/dlat and dR_N/dlat.
@@ -259,8 +300,11 @@ def accumulate_transition(Phi_acc, F, dt):
 
     Reads only the entries of F in :data:`F_PATTERN` (the structure F_matrix produces: rows 9-14
     zero, the F_N and F_S pattern of eq. 40), 60 multiply-adds per column instead of 225; Phi_acc
-    may be any matrix. Start from the identity at each update epoch.
+    may be any matrix. With 21 states, also the Gauss-Markov columns 15-20 of the velocity and
+    attitude rows and the diagonal decay of rows 15-20 (:data:`F_PATTERN_MARKOV`). Start from the
+    identity at each update epoch.
     """
+    markov = Phi_acc.shape[0] > N_STATES
     for j in range(Phi_acc.shape[1]):
         v0, v1, v2 = Phi_acc[0, j], Phi_acc[1, j], Phi_acc[2, j]
         a0, a1, a2 = Phi_acc[3, j], Phi_acc[4, j], Phi_acc[5, j]
@@ -282,6 +326,21 @@ def accumulate_transition(Phi_acc, F, dt):
         d6 = F[6, 1] * v1 + F[6, 6] * p0 + F[6, 8] * p2
         d7 = F[7, 0] * v0 + F[7, 6] * p0 + F[7, 8] * p2
         d8 = F[8, 2] * v2
+        if markov:
+            g0, g1, g2 = Phi_acc[15, j], Phi_acc[16, j], Phi_acc[17, j]
+            c0, c1, c2 = Phi_acc[18, j], Phi_acc[19, j], Phi_acc[20, j]
+            d0 += F[0, 18] * c0 + F[0, 19] * c1 + F[0, 20] * c2
+            d1 += F[1, 18] * c0 + F[1, 19] * c1 + F[1, 20] * c2
+            d2 += F[2, 18] * c0 + F[2, 19] * c1 + F[2, 20] * c2
+            d3 += F[3, 15] * g0 + F[3, 16] * g1 + F[3, 17] * g2
+            d4 += F[4, 15] * g0 + F[4, 16] * g1 + F[4, 17] * g2
+            d5 += F[5, 15] * g0 + F[5, 16] * g1 + F[5, 17] * g2
+            Phi_acc[15, j] = g0 + dt * F[15, 15] * g0
+            Phi_acc[16, j] = g1 + dt * F[16, 16] * g1
+            Phi_acc[17, j] = g2 + dt * F[17, 17] * g2
+            Phi_acc[18, j] = c0 + dt * F[18, 18] * c0
+            Phi_acc[19, j] = c1 + dt * F[19, 19] * c1
+            Phi_acc[20, j] = c2 + dt * F[20, 20] * c2
         Phi_acc[0, j] = v0 + dt * d0
         Phi_acc[1, j] = v1 + dt * d1
         Phi_acc[2, j] = v2 + dt * d2
@@ -316,6 +375,108 @@ def process_noise(C_b_n, q_gyro, q_accel, T, Qd_out):
             Qd_out[IDX_ATT + i, IDX_ATT + j] = q_gyro * T * CCt
 
 
+# --- the filter's model of its IMU -----------------------------------------------------------------
+
+# The float64[FM_SIZE] vector the kernels read (InertialErrorModel.vector()).
+(FM_Q_GYRO, FM_Q_ACCEL, FM_Q_GYRO_RW, FM_Q_ACCEL_RW, FM_INV_TAU_G, FM_INV_TAU_A, FM_Q_GYRO_GM, FM_Q_ACCEL_GM,
+ FM_UNM_GYRO, FM_UNM_GSENS, FM_UNM_ACCEL, FM_DECAY_G, FM_DECAY_A) = range(13)
+FM_SIZE = 13
+
+
+@dataclass(frozen=True)
+class InertialErrorModel:
+    """What the filter assumes of its IMU, in SI (the navigator knows its IMU only through this;
+    :func:`hale_env.flight.filter_imu_model` derives it from a spec sheet).
+
+    * white noise PSDs ``q_gyro`` (rad^2/s) and ``q_accel`` ((m/s^2)^2 s) into the attitude and
+      velocity rows (eq. 41);
+    * the bias states 9-14: initial variances ``p0_gyro_bias``, ``p0_accel_bias`` (per axis) and
+      random-walk PSDs ``q_gyro_rw``, ``q_accel_rw``;
+    * the Gauss-Markov parts (states 15-20, only when ``sigma_*_gm`` > 0): 1-sigma and tau;
+    * what the filter does not model, as process noise per update (the rule is in
+      :func:`hale_env.flight.filter_imu_model`): ``unmodelled_gyro`` (variance per axis per rad^2
+      of the update's angle increment), ``unmodelled_gsens`` (rad^2 per (m/s)^2 of the
+      update's velocity increment off 1 g) and ``unmodelled_accel`` ((m/s)^2 per (m/s)^2).
+    """
+
+    q_gyro: float
+    q_accel: float
+    p0_gyro_bias: tuple[float, float, float]
+    p0_accel_bias: tuple[float, float, float]
+    q_gyro_rw: float = 0.0
+    q_accel_rw: float = 0.0
+    sigma_gyro_gm: float = 0.0
+    tau_gyro_gm: float | None = None
+    sigma_accel_gm: float = 0.0
+    tau_accel_gm: float | None = None
+    unmodelled_gyro: float = 0.0
+    unmodelled_gsens: float = 0.0
+    unmodelled_accel: float = 0.0
+
+    @property
+    def markov(self) -> bool:
+        return self.sigma_gyro_gm > 0 or self.sigma_accel_gm > 0
+
+    @property
+    def n_states(self) -> int:
+        return N_STATES_MARKOV if self.markov else N_STATES
+
+    def p0_biases(self) -> np.ndarray:
+        """The initial variances of states 9 ... n-1."""
+        out = list(self.p0_gyro_bias) + list(self.p0_accel_bias)
+        if self.markov:
+            out += [self.sigma_gyro_gm ** 2] * 3 + [self.sigma_accel_gm ** 2] * 3
+        return np.array(out)
+
+    def vector(self, dt: float) -> np.ndarray:
+        """The kernels' float64[FM_SIZE]; ``dt`` the IMU period (for the per-sample decay of the
+        INS's Gauss-Markov compensation, exp(-dt / tau))."""
+        v = np.zeros(FM_SIZE)
+        v[FM_Q_GYRO], v[FM_Q_ACCEL] = self.q_gyro, self.q_accel
+        v[FM_Q_GYRO_RW], v[FM_Q_ACCEL_RW] = self.q_gyro_rw, self.q_accel_rw
+        v[FM_DECAY_G] = v[FM_DECAY_A] = 1.0
+        if self.sigma_gyro_gm > 0:
+            v[FM_INV_TAU_G] = 1.0 / self.tau_gyro_gm
+            v[FM_Q_GYRO_GM] = 2.0 * self.sigma_gyro_gm ** 2 / self.tau_gyro_gm
+            v[FM_DECAY_G] = math.exp(-dt / self.tau_gyro_gm)
+        if self.sigma_accel_gm > 0:
+            v[FM_INV_TAU_A] = 1.0 / self.tau_accel_gm
+            v[FM_Q_ACCEL_GM] = 2.0 * self.sigma_accel_gm ** 2 / self.tau_accel_gm
+            v[FM_DECAY_A] = math.exp(-dt / self.tau_accel_gm)
+        v[FM_UNM_GYRO], v[FM_UNM_GSENS], v[FM_UNM_ACCEL] = (self.unmodelled_gyro, self.unmodelled_gsens,
+                                                            self.unmodelled_accel)
+        return v
+
+
+@njit(cache=True)
+def bias_process_noise(Qd, fm, T):
+    """Qd += the bias states' process noise over T: the random walks on states 9-14 and, with 21
+    states, q = 2 sigma^2 / tau on the Gauss-Markov states (rectangle rule, as
+    :func:`process_noise`)."""
+    for i in range(3):
+        Qd[IDX_GYRO + i, IDX_GYRO + i] += fm[FM_Q_GYRO_RW] * T
+        Qd[IDX_ACCEL + i, IDX_ACCEL + i] += fm[FM_Q_ACCEL_RW] * T
+    if Qd.shape[0] > N_STATES:
+        for i in range(3):
+            Qd[IDX_GYRO_GM + i, IDX_GYRO_GM + i] += fm[FM_Q_GYRO_GM] * T
+            Qd[IDX_ACCEL_GM + i, IDX_ACCEL_GM + i] += fm[FM_Q_ACCEL_GM] * T
+
+
+@njit(cache=True)
+def unmodelled_process_noise(Qd, fm, dtheta_sum, dv_off_g):
+    """Qd += the unmodelled IMU errors of one update interval as white noise, isotropic in b
+    (hence in n): into the attitude fm[UNM_GYRO] |dtheta_sum|^2 + fm[UNM_GSENS] |dv_off_g|^2,
+    into the velocity fm[UNM_ACCEL] |dv_off_g|^2, where dtheta_sum is the interval's angle
+    increment and dv_off_g its velocity increment less 1 g along body z (both in b)."""
+    a2 = dtheta_sum[0] ** 2 + dtheta_sum[1] ** 2 + dtheta_sum[2] ** 2
+    v2 = dv_off_g[0] ** 2 + dv_off_g[1] ** 2 + dv_off_g[2] ** 2
+    var_att = fm[FM_UNM_GYRO] * a2 + fm[FM_UNM_GSENS] * v2
+    var_vel = fm[FM_UNM_ACCEL] * v2
+    for i in range(3):
+        Qd[IDX_ATT + i, IDX_ATT + i] += var_att
+        Qd[IDX_VEL + i, IDX_VEL + i] += var_vel
+
+
 # --- covariance propagation ----------------------------------------------------------------------
 
 
@@ -324,23 +485,25 @@ def propagate(P, Phi, Qd, work):
     """P <- Phi P Phi^T + Qd in place, exactly symmetric (upper triangle computed and mirrored).
 
     P and Qd must be symmetric; work is an (n, n) scratch array. When the trailing rows of Phi
-    are identity rows (constant bias states: Phi = [[A, B], [0, I]], as every Phi of this module),
-    only the leading block is multiplied: 2 700 multiply-adds instead of 5 175 for n = 15.
+    are diagonal rows (bias states: identity rows for constant biases, exp(-T/tau) for the
+    Gauss-Markov parts; Phi = [[A, B], [0, D]] with D diagonal, as every Phi of this module),
+    only the leading block is multiplied: 2 700 multiply-adds instead of 5 175 for n = 15. A
+    diagonal of exactly 1 multiplies exactly, so constant-bias states cost no rounding.
     """
     n = P.shape[0]
-    # m: rows m..n-1 of Phi are identity rows
+    # m: rows m..n-1 of Phi are diagonal rows (d_r = Phi[r, r])
     m = n
     while m > 0:
         r = m - 1
         ok = True
         for k in range(n):
-            if Phi[r, k] != (1.0 if k == r else 0.0):
+            if k != r and Phi[r, k] != 0.0:
                 ok = False
                 break
         if not ok:
             break
         m -= 1
-    # work[:m] = Phi[:m] P; rows >= m of Phi P are the rows of P
+    # work[:m] = Phi[:m] P; row r >= m of Phi P is d_r times row r of P
     for i in range(m):
         for j in range(n):
             work[i, j] = 0.0
@@ -349,15 +512,15 @@ def propagate(P, Phi, Qd, work):
             if a != 0.0:
                 for j in range(n):
                     work[i, j] += a * P[k, j]
-    # (Phi P Phi^T)[i, j]: for j >= m it is (Phi P)[i, j]; for i, j >= m it is P[i, j]
+    # (Phi P Phi^T)[i, j]: for j >= m it is (Phi P)[i, j] d_j; for i, j >= m it is d_i d_j P[i, j]
     for i in range(m):
         for j in range(m, n):
-            v = work[i, j] + Qd[i, j]
+            v = work[i, j] * Phi[j, j] + Qd[i, j]
             P[i, j] = v
             P[j, i] = v
     for i in range(m, n):
         for j in range(i, n):
-            v = P[i, j] + Qd[i, j]
+            v = Phi[i, i] * Phi[j, j] * P[i, j] + Qd[i, j]
             P[i, j] = v
             P[j, i] = v
     for i in range(m):
@@ -506,7 +669,8 @@ def update_work(m: int, n: int = N_STATES) -> tuple[np.ndarray, np.ndarray, np.n
 
 
 __all__ = [
-    "N_STATES", "IDX_VEL", "IDX_ATT", "IDX_POS", "IDX_GYRO", "IDX_ACCEL", "IDX_LAT", "IDX_LON", "IDX_H",
+    "N_STATES", "N_STATES_MARKOV", "IDX_GYRO_GM", "IDX_ACCEL_GM", "F_PATTERN_MARKOV", "InertialErrorModel",
+    "bias_process_noise", "unmodelled_process_noise", "FM_SIZE", "IDX_VEL", "IDX_ATT", "IDX_POS", "IDX_GYRO", "IDX_ACCEL", "IDX_LAT", "IDX_LON", "IDX_H",
     "SL_VEL", "SL_ATT", "SL_POS", "SL_GYRO", "SL_ACCEL", "STATE_NAMES", "F_PATTERN",
     "F_matrix", "discretize", "accumulate_transition", "process_noise", "process_noise_trapezoid",
     "propagate", "cholesky_lower", "joseph_update_scalar", "joseph_update", "scalar_work", "update_work",

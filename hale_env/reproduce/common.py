@@ -23,6 +23,7 @@ class Options:
     seed: int = 0
     plot: bool = True
     progress: bool = True
+    imu: str = "paper-table2"
     extra: dict[str, Any] = field(default_factory=dict)
 
 
@@ -40,6 +41,11 @@ def _jsonable(x):
     if isinstance(x, float) and not np.isfinite(x):
         return None
     return x
+
+
+def output_name(name: str, opts: Options) -> str:
+    """NAME, or NAME-IMU for a reproduction flown with another IMU preset than the paper's."""
+    return name if opts.imu == "paper-table2" else f"{name}-{opts.imu}"
 
 
 def write_json(data: dict, name: str, opts: Options) -> Path:

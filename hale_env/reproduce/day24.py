@@ -11,15 +11,15 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from ..flight import Flight, FlightConfig, FlightRecord
-from .common import Options, format_table, pyplot, save_outputs
+from .common import Options, format_table, output_name, pyplot, save_outputs
 
 CYCLE_MAGNITUDES = (8.0, 7.7, 7.4, 7.1, 6.8, 6.5)
 HOURS = 24
 PAPER = {"hourly_position_rmse_m_below": 1500.0, "attitude_error_arcsec_within": 70.0}
 
 
-def fly_day(seed: int, sensors=None, progress=None) -> tuple[FlightRecord, Flight]:
-    cfg = FlightConfig.from_dict({"plan": {"cycles": len(CYCLE_MAGNITUDES)}})
+def fly_day(seed: int, sensors=None, progress=None, imu: str = "paper-table2") -> tuple[FlightRecord, Flight]:
+    cfg = FlightConfig.from_dict({"plan": {"cycles": len(CYCLE_MAGNITUDES)}, "imu": {"preset": imu}})
     flight = Flight(cfg, seed=seed, sensors=sensors)
     for hour in range(HOURS):
         flight.advance(3600.0, mag_limit=CYCLE_MAGNITUDES[hour // 4])
@@ -41,7 +41,7 @@ def hourly(record: FlightRecord) -> dict:
             "finite": bool(np.isfinite(record.horizontal_error_m).all() and np.isfinite(record.attitude_error_arcsec).all())}
 
 
-def plot(path, record: FlightRecord, summary: dict) -> None:
+def plot(path, record: FlightRecord, summary: dict, imu: str = "paper-table2") -> None:
     plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(11, 9), sharex=True)
     hours = np.arange(HOURS) + 0.5
@@ -67,7 +67,7 @@ def plot(path, record: FlightRecord, summary: dict) -> None:
     axes[2].set_xlabel("time (h)")
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.suptitle("Fig. 23: 24 h, six cycles with M = 8.0 ... 6.5 (refraction corrected)")
+    fig.suptitle(f"Fig. 23: 24 h, six cycles with M = 8.0 ... 6.5 (refraction corrected), IMU {imu}")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -79,7 +79,7 @@ def run(opts: Options) -> dict:
     bar = tqdm(total=runs * HOURS, disable=not opts.progress, desc="24 h flight (hours)", leave=False)
     per_seed, first, sensors = [], None, None
     for seed in seeds:
-        record, flight = fly_day(seed, sensors, bar)
+        record, flight = fly_day(seed, sensors, bar, imu=opts.imu)
         sensors = flight.sensors
         per_seed.append(hourly(record))
         first = first or record
@@ -92,9 +92,9 @@ def run(opts: Options) -> dict:
     summary["max_hourly_position_rmse_m"] = max(max(s["hourly_position_rmse_m"]) for s in per_seed)
     summary["covariance_ok"] = all(s["covariance_ok"] for s in per_seed)
     summary["finite"] = all(s["finite"] for s in per_seed)
-    result = {"seeds": seeds, "cycle_magnitudes": list(CYCLE_MAGNITUDES), "paper": PAPER, **summary,
+    result = {"seeds": seeds, "imu": opts.imu, "cycle_magnitudes": list(CYCLE_MAGNITUDES), "paper": PAPER, **summary,
               "per_seed": per_seed}
-    print(f"Fig. 23: 24 h, refraction corrected, {runs} seed(s): hourly position RMSE (m) and mean stars per sensor")
+    print(f"Fig. 23: 24 h, refraction corrected, IMU {opts.imu}, {runs} seed(s): hourly position RMSE (m) and mean stars per sensor")
     rows = [[h + 1, CYCLE_MAGNITUDES[h // 4], summary["hourly_position_rmse_m"][h],
              summary["hourly_mean_stars_per_sensor"][h], summary["hourly_max_attitude_error_arcsec"][h]]
             for h in range(HOURS)]
@@ -102,5 +102,5 @@ def run(opts: Options) -> dict:
     print(f"largest hourly position RMSE {summary['max_hourly_position_rmse_m']:.0f} m (paper: < 1500 m); "
           f"largest attitude error {summary['max_attitude_error_arcsec']:.1f}\" (paper: < 70\"); "
           f"covariance symmetric positive definite throughout: {summary['covariance_ok']}; no NaN: {summary['finite']}")
-    save_outputs(result, "day24", opts, lambda png: plot(png, first, summary))
+    save_outputs(result, output_name("day24", opts), opts, lambda png: plot(png, first, summary, opts.imu))
     return result

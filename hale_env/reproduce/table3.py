@@ -1,9 +1,10 @@
 """Sec. 5.3.2: the 4 h flight at M = 8.0, refraction corrected against uncorrected (Table 3,
 Figs. 18-22), over several seeds, and the filter's consistency (NEES).
 
-The paper's 4 h manoeuvring cycle (SPEC A16), Table 2's IMU, 2" star sensors at 2 Hz, a 10 m
-altimeter, the initial errors of Sec. 5.3.1. Each seed draws its own IMU biases, noise and
-initial errors; the two methods fly the same seeds (paired).
+The paper's 4 h manoeuvring cycle (SPEC A16), Table 2's IMU (``--imu NAME``: any preset of
+configs/imu/), 2" star sensors at 2 Hz, a 10 m altimeter, the initial errors of Sec. 5.3.1. Each
+seed draws its own IMU errors and noise and initial errors; the two methods fly the same seeds
+(paired).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from scipy.stats import chi2
 from tqdm.auto import tqdm
 
 from ..flight import Flight, FlightConfig, FlightRecord
-from .common import Options, format_table, pyplot, save_outputs
+from .common import Options, format_table, output_name, pyplot, save_outputs
 
 DURATION_S = 4 * 3600.0
 RUNS = 20
@@ -27,14 +28,24 @@ PAPER_TABLE3 = {
 KEYS = ("attitude_rmse_arcsec", "velocity_rmse_mps", "position_rmse_arcsec", "total_position_rmse_m")
 
 
-def fly(mode: str, seed: int, sensors=None, duration_s: float = DURATION_S) -> tuple[FlightRecord, Flight]:
-    flight = Flight(FlightConfig.from_dict({"navigator": {"mode": mode}}), seed=seed, sensors=sensors)
+def fly(mode: str, seed: int, sensors=None, duration_s: float = DURATION_S,
+        imu: str = "paper-table2") -> tuple[FlightRecord, Flight]:
+    cfg = FlightConfig.from_dict({"navigator": {"mode": mode}, "imu": {"preset": imu}})
+    flight = Flight(cfg, seed=seed, sensors=sensors)
     return flight.advance(duration_s), flight
 
 
-def nees_consistency(records: list[FlightRecord]) -> dict:
+SET_SIZE = 20
+
+
+def nees_consistency(records: list[FlightRecord], set_size: int = SET_SIZE) -> dict:
     """The seed-averaged NEES against its two-sided 95 % chi-square band (N seeds: N * mean NEES is
-    chi-square with N * dof degrees of freedom); the fraction of update epochs inside it."""
+    chi-square with N * dof degrees of freedom); the fraction of update epochs inside it.
+
+    With more than ``set_size`` seeds, also each disjoint set of ``set_size`` consecutive seeds
+    on its own (``sets``): where an unobservable error of each flight (a horizontal accelerometer
+    bias before the turns) dominates, the epochs of one set are not independent samples, and
+    the fraction inside varies from set to set by far more than the band suggests."""
     n = len(records)
     out = {"seeds": n}
     for name, dof in (("position", 2), ("attitude", 3)):
@@ -42,6 +53,9 @@ def nees_consistency(records: list[FlightRecord]) -> dict:
         lo, hi = chi2.ppf([0.025, 0.975], n * dof) / n
         out[name] = {"dof": dof, "mean_nees": float(np.mean(mean)), "band": [float(lo), float(hi)],
                      "fraction_inside": float(np.mean((mean >= lo) & (mean <= hi)))}
+    if n > set_size:
+        out["sets"] = [nees_consistency(records[k:k + set_size], set_size) | {"first": k}
+                       for k in range(0, n - set_size + 1, set_size)]
     return out
 
 
@@ -107,14 +121,14 @@ def plot(path_errors, path_loss, records: dict[str, FlightRecord]) -> None:
 def run(opts: Options) -> dict:
     runs = opts.runs or RUNS
     seeds = list(range(opts.seed, opts.seed + runs))
-    result: dict = {"seeds": seeds, "duration_s": DURATION_S, "paper": PAPER_TABLE3}
+    result: dict = {"seeds": seeds, "duration_s": DURATION_S, "imu": opts.imu, "paper": PAPER_TABLE3}
     first: dict[str, FlightRecord] = {}
     sensors = None
     bar = tqdm(total=len(MODES) * runs, disable=not opts.progress, desc="Table 3: 4 h flights", leave=False)
     for mode in MODES:
         rmses, records = [], []
         for seed in seeds:
-            record, flight = fly(mode, seed, sensors)
+            record, flight = fly(mode, seed, sensors, imu=opts.imu)
             sensors = flight.sensors
             rmses.append(record.rmse())
             records.append(record)
@@ -130,7 +144,7 @@ def run(opts: Options) -> dict:
     result["ratio_total_position_uncorrected_to_corrected"] = (
         result["uncorrected"]["total_position_rmse_m"] / result["corrected"]["total_position_rmse_m"])
 
-    print(f"Table 3: RMSE of the 4 h flight at M = 8.0, mean (sd) over {runs} seeds; paper beside")
+    print(f"Table 3: RMSE of the 4 h flight at M = 8.0, IMU {opts.imu}, mean (sd) over {runs} seeds; paper beside")
     rows = []
     labels = {"attitude_rmse_arcsec": ("pitch \"", "roll \"", "yaw \""), "velocity_rmse_mps": ("vE m/s", "vN m/s", "vU m/s"),
               "position_rmse_arcsec": ("lat \"", "lon \"")}
@@ -155,5 +169,11 @@ def run(opts: Options) -> dict:
         d = c[name]
         print(f"NEES {name} ({d['dof']} dof, {c['seeds']} seeds): mean {d['mean_nees']:.2f}, "
               f"{100 * d['fraction_inside']:.1f} % of epochs inside the 95 % band [{d['band'][0]:.2f}, {d['band'][1]:.2f}]")
-    save_outputs(result, "table3", opts, lambda png, png22: plot(png, png22, first), figures=("table3", "fig22"))
+    for s in c.get("sets", []):
+        first = seeds[s["first"]]
+        print(f"  seeds {first}-{first + s['seeds'] - 1}: position {100 * s['position']['fraction_inside']:.1f} % "
+              f"(mean {s['position']['mean_nees']:.2f}), attitude {100 * s['attitude']['fraction_inside']:.1f} % "
+              f"(mean {s['attitude']['mean_nees']:.2f}) inside")
+    save_outputs(result, output_name("table3", opts), opts, lambda png, png22: plot(png, png22, first),
+                 figures=(output_name("table3", opts), output_name("fig22", opts)))
     return result
