@@ -34,15 +34,11 @@ from typing import Any, Callable
 import numpy as np
 
 from hale_env import rotation as rot
-from hale_env.earth import OMEGA_IE
-from hale_env.envs.star_nav import MANOEUVRES, N_MANOEUVRES
+from hale_env.envs.actions import HOLD_ROUTE, MANOEUVRES, N_MANOEUVRES
+from hale_env.onboard import Frames, turned_about_vertical
 from hale_env.scenario import route_command
-from hale_env.sim.sensor_sky import SK_EXCLUDED, SK_MAG, SK_SIZE, sensor_sky_kernel
-from hale_env.sky.background import params as background_params
-from hale_env.sky.ephemeris import aircraft_position_i, moon_direction_from
+from hale_env.sim.sensor_sky import SK_EXCLUDED
 from hale_env.units import DEG
-
-HOLD_ROUTE = MANOEUVRES.index("hold_route")
 
 #: GreedySkyPolicy leaves the route only for at least this fraction more predicted stars.
 MANOEUVRE_MARGIN = 0.20
@@ -212,15 +208,6 @@ class RandomPolicy(Policy):
         return self._draw(allowed)
 
 
-def turned_about_vertical(C_i_b: np.ndarray, C_i_n: np.ndarray, dpsi: float) -> np.ndarray:
-    """The attitude C_i_b after a heading change dpsi (rad, East positive), pitch and roll kept.
-
-    C_n_b = R2(phi_r) R1(theta) R3(-psi) (SPEC sec. 1), so a heading psi + dpsi is
-    C_n_b R3(-dpsi), and C_i_b' = C_n_b R3(-dpsi) C_i_n with C_n_b = C_i_b C_i_n^T.
-    """
-    return C_i_b @ C_i_n.T @ rot.R3(-dpsi) @ C_i_n
-
-
 def prefer_hold(scores: np.ndarray, allowed: np.ndarray, margin: float = MANOEUVRE_MARGIN) -> int:
     """The manoeuvre to fly: the allowed one with the highest score (the lowest index among
     equals), unless hold_route is allowed and the best gains less than ``margin`` over it."""
@@ -267,70 +254,32 @@ class GreedySkyPolicy(Policy):
         if not (math.isfinite(margin) and margin >= 0.0):
             raise ValueError(f"margin must be a finite number >= 0, got {margin!r}")
         self.margin = float(margin)
-        u = self.unwrapped
-        sensors = u.star_sensors
-        self._sensors = sensors
-        self._C_b_s = np.asarray(sensors.C_b_s, dtype=float)
         self._set_matrix = np.array(self.sensor_sets, dtype=float)  # (n_sets, 3)
-        sc = u.scenario
-        self._bg = np.ascontiguousarray(background_params(sc.flight.sky_background))
-        self._excl = np.ascontiguousarray(sc.flight.exclusion.params())
-        self._use_background = sc.flight.sky_model == "background"
 
-    # --- the aircraft's sky model ----------------------------------------------------------------
+    # --- the aircraft's sky model (hale_env.onboard, the environment's own) ------------------------
 
     def predicted_stars(self, C_i_b: np.ndarray | None = None, sky: np.ndarray | None = None) -> np.ndarray:
         """Per sensor, the predicted stars at attitude C_i_b (default: the estimated attitude,
         with the environment's own ``predicted_sky()``)."""
+        u = self.unwrapped
         if C_i_b is None:
-            C_i_b = self.unwrapped.estimated_attitude()[0]
-            sky = self.unwrapped.predicted_sky() if sky is None else sky
+            C_i_b = u.estimated_attitude()[0]
+            sky = u.predicted_sky() if sky is None else sky
         elif sky is None:
             sky = self.sky_at(C_i_b)
-        return self._sensors.predicted_counts(C_i_b, sky[:, SK_MAG], sky[:, SK_EXCLUDED] > 0.5).astype(float)
+        return u.onboard.predicted_stars(C_i_b, sky).astype(float)
 
-    def _frames(self):
-        """(C_i_b, zeta_i, lat, lon, h, A, C_i_n) of the navigator's estimate."""
-        u = self.unwrapped
-        f = u.flight
-        C_i_b, zeta_i, h = u.estimated_attitude()
-        lat, lon = float(f.pos_ins[0]), float(f.pos_ins[1])  # the navigator's position
-        A = f.A0 + OMEGA_IE * f.time
-        C_i_n = rot.C_e_n(lat, lon) @ rot.C_i_e(A)
-        return C_i_b, zeta_i, lat, lon, float(h), A, C_i_n
+    def _frames(self) -> Frames:
+        """The navigator's estimated frames (:meth:`hale_env.onboard.OnboardModel.frames`)."""
+        self._clock()  # a reset environment is needed
+        return self.unwrapped.estimated_frames()
 
-    def _sun_moon(self, lat, lon, h, A):
-        """Sun direction, topocentric moon direction and the moon's phase from the ephemeris
-        (zero vectors without a real sky, the kernel's "no sun/moon")."""
-        e = self.unwrapped.ephemeris
-        sun, moon = np.zeros(3), np.zeros(3)
-        if e is None:
-            return sun, moon, 0.0
-        t = self._clock()
-        sun, moon_r, frac = e.at(t)
-        r_air = np.empty(3)
-        aircraft_position_i(lat, lon, h, A, r_air)
-        moon_direction_from(moon_r, r_air, moon)
-        return sun, moon, float(frac)
-
-    def sky_at(self, C_i_b: np.ndarray, frames=None) -> np.ndarray:
+    def sky_at(self, C_i_b: np.ndarray, frames: Frames | None = None) -> np.ndarray:
         """``predicted_sky()`` for a hypothetical attitude C_i_b at the estimated position and time
-        (the same kernel and inputs as the environment's, which a test keeps in step)."""
+        (the onboard model's, the one the environment uses)."""
         u = self.unwrapped
-        if frames is None:
-            frames = self._frames()
-        _, zeta_i, lat, lon, h, A, _ = frames
-        sun, moon, frac = self._sun_moon(lat, lon, h, A)
-        sc = u.scenario
-        cap = np.asarray(u.star_sensors.mag_limit, dtype=float).copy()
-        if sc.magnitude_schedule is not None:
-            k = min(int(self._clock() // sc.schedule_period_s), len(sc.magnitude_schedule) - 1)
-            cap = np.minimum(cap, sc.magnitude_schedule[k])
-        out = np.zeros((len(self._C_b_s), SK_SIZE))
-        C_i_s = np.ascontiguousarray(self._C_b_s @ C_i_b)
-        sensor_sky_kernel(C_i_s, np.ascontiguousarray(zeta_i), sun, moon, frac, min(max(h, 0.0), 25000.0),
-                          self._use_background, cap, self._bg, self._excl, out)
-        return out
+        self._clock()
+        return u.onboard.sky(u.flight, C_i_b, frames)
 
     def manoeuvre_headings_deg(self) -> dict[int, tuple[float, ...]]:
         """Per manoeuvre, the headings (deg) whose predicted stars score it."""
@@ -347,7 +296,7 @@ class GreedySkyPolicy(Policy):
     def manoeuvre_scores(self, allowed: np.ndarray | None = None) -> np.ndarray:
         """Per manoeuvre, the predicted stars of the best set after it (-inf if not allowed)."""
         frames = self._frames()
-        C_i_b, C_i_n = frames[0], frames[-1]
+        C_i_b, C_i_n = frames.C_i_b, frames.C_i_n
         psi = float(rot.euler_from_C_n_b(C_i_b @ C_i_n.T)[0])
         cache: dict[float, np.ndarray] = {}
 

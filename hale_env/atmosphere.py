@@ -25,9 +25,13 @@ from __future__ import annotations
 
 import math
 
+from typing import Literal
+
 import numpy as np
 from numba import njit
+from pydantic import Field
 
+from .config import StrictModel
 from .units import ARCSEC, DEG
 
 # --- ISA (eqs. 7-8) ------------------------------------------------------------------------------
@@ -240,9 +244,17 @@ def apparent_zenith_from_refraction(rho, h, alpha_A: float = 1.0, model: str = "
     return _apply(2, rho, A, B)
 
 
+class RefractionConfig(StrictModel):
+    """The refraction law used to make the stars (the truth's sensors) and to correct them (the
+    navigator): :func:`refraction_angle`'s ``model`` and ``alpha_A``."""
+
+    model: Literal["paper", "physical"] = "paper"
+    alpha_A: float = Field(1.009, gt=0.5, lt=2.0, description="Almanac factor of eq. 2 (1.009 for alpha_s = 70 deg)")
+
+
 __all__ = [
     "isa_pressure", "isa_temperature", "almanac_M_A", "almanac_N_A", "refraction_coefficients",
     "refraction_angle", "apparent_zenith_from_real", "apparent_zenith_from_refraction",
     "refraction_coefficients_kernel", "MODEL_CODE", "refraction_kernel", "apparent_from_real_kernel", "apparent_from_refraction_kernel",
-    "REFRACTION_MODELS", "ALMANAC_CONSTANT",
+    "REFRACTION_MODELS", "ALMANAC_CONSTANT", "RefractionConfig",
 ]

@@ -143,8 +143,7 @@ def _sun_on_sensor(env, j):
     fake = Ephemeris(start_utc=e.start_utc, step_s=e.step_s, t_s=e.t_s, sun_i=np.tile(bore_i, (n, 1)),
                      moon_r_i=e.moon_r_i, moon_illuminated_fraction=e.moon_illuminated_fraction, A0=e.A0)
     u.ephemeris = fake
-    f.ephemeris = fake
-    f._eph = (f._eph[0], np.ascontiguousarray(fake.sun_i), f._eph[2], f._eph[3])
+    f.ephemeris = fake  # the flight's truth flies under it too
 
 
 def test_a_sensor_pointed_at_the_sun_sees_no_stars_is_masked_and_costs():
@@ -268,7 +267,7 @@ def test_the_predicted_stars_are_the_catalogue_stars_in_each_estimated_field(sce
     """The observation's predicted stars: the catalogue stars inside each sensor's square field at
     the estimated attitude, brighter than the predicted limiting magnitude (by brute force over
     the whole catalogue), 0 for a sensor predicted excluded."""
-    from hale_env.envs.star_nav import _G
+    from hale_env.envs.observation import INDEX as _G
     from hale_env.sim.sensor_sky import SK_EXCLUDED, SK_MAG
 
     env = make("hale_env/StarNav-v0", scenario, **SHORT)

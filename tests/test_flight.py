@@ -1,14 +1,13 @@
 """One seeded flight of the deep-integrated navigator: the paper's Sec. 5.3 claims, the filter's
 honesty, determinism, and robustness to sensors going blind."""
 
-from dataclasses import fields
-
 import numpy as np
 import pytest
 from scipy.stats import chi2
 
 from hale_env.config import ConfigError
-from hale_env.flight import Flight, FlightConfig, FlightRecord
+from hale_env.flight import Flight, FlightConfig
+from hale_env.flight.record import FIELDS
 from hale_env.reproduce import day24, table3
 
 IDEAL = {
@@ -33,11 +32,15 @@ def table3_records(sensors):
 
 def test_an_ideal_imu_keeps_the_ins_on_the_truth():
     """No IMU error, no initial error: two hours of the manoeuvring cycle (the turn at 58 min,
-    the climb in the second hour) stay within 1 m and 0.01" of the truth."""
+    the climb in the second hour) stay on the truth to rounding. The truth's increments are the
+    exact inverse of the mechanisation, so only rounding is left: at most one ulp of the latitude
+    (1e-16 rad, 1e-9 m) per step over 72,000 steps, 7e-5 m; as much of the attitude (7e-12 rad,
+    1.5e-6"); the free vertical channel (time constant 9.5 min) grows its share (measured:
+    4.7e-6 m, 2.1e-5 m, 2.2e-7")."""
     record = Flight(FlightConfig.from_dict(IDEAL), seed=0).advance(7200.0)
-    assert np.max(record.horizontal_error_m) < 1.0
-    assert np.max(np.abs(record.altitude_error_m)) < 1.0
-    assert np.max(np.abs(record.attitude_error_arcsec)) < 0.01
+    assert np.max(record.horizontal_error_m) < 1e-4
+    assert np.max(np.abs(record.altitude_error_m)) < 1e-3
+    assert np.max(np.abs(record.attitude_error_arcsec)) < 1e-5
 
 
 def test_table3_corrected_meets_the_paper_and_uncorrected_is_five_times_worse(table3_records):
@@ -109,8 +112,8 @@ def test_same_seed_same_flight_bit_for_bit(sensors):
         f.advance(120.0)
         f.advance(60.0, active_sensors=(True, False, True), mag_limit=7.0)
     ra, rb = a.history(), b.history()
-    for field in fields(FlightRecord):
-        assert np.array_equal(getattr(ra, field.name), getattr(rb, field.name), equal_nan=True), field.name
+    for name in FIELDS:
+        assert np.array_equal(getattr(ra, name), getattr(rb, name), equal_nan=True), name
     other = Flight(seed=6, sensors=sensors)
     other.advance(180.0)
     assert not np.array_equal(other.history().horizontal_error_m, ra.horizontal_error_m)

@@ -46,8 +46,7 @@ def sun_on_sensor(env, j):
     fake = dataclasses.replace(e, sun_i=np.tile(bore_i, (e.t_s.size, 1)))
     u.ephemeris = fake
     f = u.flight
-    f.ephemeris = fake
-    f._eph = (f._eph[0], np.ascontiguousarray(fake.sun_i), f._eph[2], f._eph[3])
+    f.ephemeris = fake  # the flight's truth flies under it too
 
 
 def split_masks(u, masks):
@@ -241,8 +240,9 @@ def sky_forbidden(env):
             refuse()
 
     with pytest.MonkeyPatch.context() as mp:
-        for name in ("predicted_sky", "_predicted_sky", "estimated_attitude", "_sun_moon", "_estimated_frames"):
+        for name in ("predicted_sky", "_predicted_sky", "estimated_attitude", "estimated_frames", "predicted_stars"):
             mp.setattr(u, name, refuse)
+        mp.setattr(u, "onboard", Refusing())  # the aircraft's sky model
         mp.setattr(u, "ephemeris", Refusing())
         mp.setattr(type(u), "star_sensors", property(refuse))
         yield
@@ -424,22 +424,28 @@ def test_greedy_reads_the_estimate_and_never_the_truth():
     other = f.truth.copy()
     other[1:4] += [0.35, -0.35, 3000.0]
     other[7] += np.pi
+    row = f.row  # the flight's state: the truth and the IMU's true errors live in it
+    saved = row.copy()
     for fake in (nan_truth, other):
         fake[S_T] = f.truth[S_T]
-        with pytest.MonkeyPatch.context() as mp:
-            mp.setattr(f, "truth", fake)
-            mp.setattr(f, "hist_true", np.full_like(f.hist_true, np.nan))
-            mp.setattr(f, "imu_params", np.full_like(f.imu_params, np.nan))  # the true IMU errors
-            mp.setattr(f, "imu_state", np.full_like(f.imu_state, np.nan))
-            mp.setattr(f, "_records", [])
-            mp.setattr(u, "_last", None)  # the last record holds the truth errors
-            mp.setattr(u, "_history", {})
-            assert decide() == honest, "the greedy policy's choice moved with the truth"
+        try:
+            row["truth"] = fake
+            row["hist_true"] = np.nan
+            row["imu_p"] = np.nan  # the true IMU errors
+            row["imu_s"] = np.nan
+            with pytest.MonkeyPatch.context() as mp:
+                mp.setattr(u, "_last", None)  # the last record holds the truth errors
+                mp.setattr(u, "_history", {})
+                assert decide() == honest, "the greedy policy's choice moved with the truth"
+        finally:
+            f.batch.rows[0] = saved
     # and it does read the aircraft's own estimate: turn the navigator half round
-    C_n_b = f.C_ins.T
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(f, "C_ins", np.ascontiguousarray((C_n_b @ rot.R3(-np.pi)).T))
+    C_n_b = f.C_ins.T.copy()
+    try:
+        row["C_ins"] = (C_n_b @ rot.R3(-np.pi)).T
         assert decide()[1] != honest[1], "the predicted stars did not follow the estimated attitude"
+    finally:
+        f.batch.rows[0] = saved
 
 
 # --- building policies from specs ----------------------------------------------------------------

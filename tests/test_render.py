@@ -1,19 +1,69 @@
-"""Tests of the frame renderer (hale_env/envs/render.py)."""
+"""Tests of the frame renderer (hale_env/envs/render/)."""
 
 import dataclasses
 import math
 import subprocess
 import sys
-import time
 import warnings
 
 import numpy as np
 import pytest
 
 from hale_env.envs import render as R
-from hale_env.envs.render import COLORS, RenderState, Renderer, example_state
+from hale_env.envs.render import COLORS, RenderState, Renderer
+from hale_env.units import HOUR
 
 DEG = math.pi / 180.0
+
+
+
+
+
+def example_state(seed: int = 0, n_steps: int = 96, step_s: float = 600.0) -> RenderState:
+    """A plausible synthetic state (triangular sensors, low sun, moon up), for demos and tests."""
+    rng = np.random.default_rng(seed)
+    heading = 35.0 * DEG
+    az = np.mod(heading + np.array([0.0, 120.0, 240.0]) * DEG, 2 * math.pi)
+    el = np.full(3, 20.0 * DEG)
+    sensor_az_el = np.column_stack([az, el])
+    roll = np.array([0.0, 0.2, -0.3])
+    fov = np.full(3, 3.0)
+    sun = np.array([az[1] + 8.0 * DEG, 14.0 * DEG])
+    moon = np.array([300.0 * DEG, 52.0 * DEG])
+    excluded = np.array([False, True, False])
+    active = np.array([True, True, False])
+    mlim = np.array([7.1, 6.2, 7.4])
+    stars, mags = [], []
+    for j in range(3):
+        k = 0 if (excluded[j] or not active[j]) else int(rng.integers(3, 8))
+        b = R.geometry._enu(az[j], el[j])
+        e_az, e_el = R.geometry._local_axes(az[j], el[j])
+        h = math.tan(1.4 * DEG)
+        u = rng.uniform(-h, h, k)
+        v = rng.uniform(-h, h, k)
+        d = b[None, :] + u[:, None] * e_el[None, :] + v[:, None] * e_az[None, :]
+        saz, sel = R.geometry._az_el(d)
+        stars.append(np.column_stack([saz, sel]))
+        mags.append(rng.uniform(3.0, mlim[j], k))
+    n = n_steps
+    t = (np.arange(n) + 1) * step_s
+    err = 64.0 + 900.0 * np.exp(-t / 7000.0) + 25.0 * np.abs(rng.standard_normal(n))
+    blind = slice(int(0.42 * n), int(0.54 * n))  # all sensors off for a while: the INS drifts
+    err[blind] += np.linspace(0, 600, len(err[blind]))
+    hist_active = np.ones((n, 3), dtype=bool)
+    hist_active[:, 2] = (np.arange(n) // 12) % 2 == 0
+    hist_active[blind, :] = False
+    hist_stars = rng.poisson(5.0, (n, 3)) * hist_active
+    hist_cost = np.zeros(n)
+    hist_cost[rng.random(n) < 0.08] = 1.0
+    return RenderState(
+        time_s=float(t[-1]), episode_s=24 * HOUR, title="StarNav-v0 · triangular · greedy policy",
+        sensor_az_el=sensor_az_el, sensor_roll=roll, fov_deg=fov, active=active,
+        excluded=excluded, limiting_magnitude=mlim, stars_az_el=stars, star_mag=mags,
+        sun_az_el=sun, moon_az_el=moon, exclusion_sun_deg=30.0, exclusion_moon_deg=15.0,
+        min_elevation_deg=10.0, hist_t_s=t, hist_error_m=err, hist_stars=hist_stars,
+        hist_cost=hist_cost, hist_active=hist_active,
+    )
 
 
 def rgb(hex_color):
@@ -143,8 +193,8 @@ def test_zenith_and_horizon_fields_and_exclusion_geometry():
         assert r.max() < 3.0 / 90 * 1.7
     # roll convention round trip
     az, el, roll = 1.1, 0.5, 0.3
-    b = R._enu(az, el)
-    e_az, e_el = R._local_axes(az, el)
+    b = R.geometry._enu(az, el)
+    e_az, e_el = R.geometry._local_axes(az, el)
     edge = math.cos(roll) * e_el + math.sin(roll) * e_az
     got = R.az_el_roll_from_axes(b, edge)
     assert np.allclose(got, (az, el, roll))
@@ -173,30 +223,32 @@ def test_nadir_cap_rendered_as_the_part_above_the_horizon(renderer):
     assert not tinted(200, 36) and not tinted(20, 45) and not tinted(20, 5) and not tinted(10, 80)
 
 
-def test_fifty_frames_speed():
-    """50 frames of a growing history; reports ms per frame (no assertion on time)."""
+def test_the_history_panel_redraws_as_it_grows():
+    """Fifty frames of a growing history, on one renderer: each frame is fresh and the history
+    part changes as rows are added (the artists are reused, their data replaced). The time per
+    frame is bench/bench_render.py's."""
     r = Renderer()
     full = example_state(n_steps=50)
-    r.draw(full)
-    t0 = time.perf_counter()
-    for n in range(1, 51):
+    frames = []
+    for n in (1, 25, 50):
         s = dataclasses.replace(
             full, time_s=float(full.hist_t_s[n - 1]), hist_t_s=full.hist_t_s[:n],
             hist_error_m=full.hist_error_m[:n], hist_stars=full.hist_stars[:n],
             hist_cost=full.hist_cost[:n], hist_active=full.hist_active[:n],
         )
-        frame = r.draw(s)
-    dt = (time.perf_counter() - t0) / 50
+        frames.append(r.draw(s))
     r.close()
-    assert frame.shape == (480, 1000, 3)
-    print(f"\nrender: {dt * 1e3:.1f} ms per frame (50 frames, growing history)")
+    assert all(f.shape == (480, 1000, 3) for f in frames)
+    right = slice(700, 1000)  # the history panels
+    assert not np.array_equal(frames[0][:, right], frames[1][:, right])
+    assert not np.array_equal(frames[1][:, right], frames[2][:, right])
 
 
 def test_show_headless_writes_png_and_warns_once(monkeypatch, tmp_path):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.setattr(sys, "platform", "linux")
-    monkeypatch.setattr(R.tempfile, "tempdir", str(tmp_path))
+    monkeypatch.setattr(R.viewer.tempfile, "tempdir", str(tmp_path))
     v = R.HumanViewer()
     frame = Renderer(width=200, height=100).draw(example_state())
     with pytest.warns(RuntimeWarning, match="no GUI backend"):
@@ -221,8 +273,12 @@ def test_show_headless_writes_png_and_warns_once(monkeypatch, tmp_path):
 def test_headless_subprocess_without_pyplot():
     code = (
         "import sys\n"
-        "from hale_env.envs.render import Renderer, example_state\n"
-        "f = Renderer().draw(example_state())\n"
+        "import numpy as np\n"
+        "from hale_env.envs.render import Renderer, RenderState\n"
+        "s = RenderState(time_s=60.0, episode_s=3600.0, title='t', sensor_az_el=np.full((3, 2), 1.0),\n"
+        "                sensor_roll=np.zeros(3), fov_deg=np.full(3, 3.0), active=np.ones(3, bool),\n"
+        "                excluded=np.zeros(3, bool), limiting_magnitude=np.full(3, 7.0))\n"
+        "f = Renderer().draw(s)\n"
         "assert f.shape == (480, 1000, 3)\n"
         "assert 'matplotlib.pyplot' not in sys.modules\n"
         "print('ok')\n"

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from hale_env import earth
+from hale_env import strapdown
 from hale_env.nav import sins
 from hale_env.rotation import rotation_angle
 from hale_env.sim import trajectory as tj
@@ -14,6 +15,7 @@ from hale_env.units import ARCSEC, DEG, DEG_PER_HOUR, MICRO_G
 
 DT = 0.1
 NO_VERTICAL_REF = np.empty((0, 2))
+WORK = strapdown.work_array()
 
 
 def _position_error_m(pos, ref):
@@ -61,9 +63,9 @@ def test_increments_from_truth_inverts_sins_step_exactly():
                                rng.normal(size=3) * 1e-2, rng.normal(size=3)])
         dtheta, dv = rng.normal(size=3) * 1e-2, rng.normal(size=3) * 2.0
         C1, vel1, pos1, hist1, f = C.copy(), vel.copy(), pos.copy(), hist.copy(), np.empty(3)
-        sins.sins_step(C1, vel1, pos1, hist1, dtheta, dv, DT, f)
+        sins.sins_step(C1, vel1, pos1, hist1, dtheta, dv, DT, f, WORK)
         hist2, dth2, dv2 = hist.copy(), np.empty(3), np.empty(3)
-        sins.increments_from_truth(C, C1, vel, vel1, pos, hist2, DT, dth2, dv2)
+        sins.increments_from_truth(C, C1, vel, vel1, pos, hist2, DT, dth2, dv2, WORK)
         np.testing.assert_allclose(dth2, dtheta, rtol=0, atol=1e-15, err_msg="angle increment not recovered")
         np.testing.assert_allclose(dv2, dv, rtol=0, atol=1e-12, err_msg="velocity increment not recovered")
         np.testing.assert_allclose(hist2, hist1, rtol=1e-15, atol=1e-12, err_msg="history not advanced as sins_step")

@@ -1,15 +1,20 @@
 """The Gymnasium environments over :class:`hale_env.flight.Flight` (layer 6 of DESIGN.md).
 
-One base class, three action families:
+One base class, three action families (:mod:`hale_env.envs.actions`):
 
 * ``hale_env/StarNav-v0``          which sensors to run (``Discrete``),
 * ``hale_env/StarNavManoeuvre-v0`` which manoeuvre to fly (``Discrete``),
 * ``hale_env/StarNavJoint-v0``     both (``MultiDiscrete``).
+
+``step`` is a template: the action is decoded by the family (:meth:`StarNavEnv._apply`), the
+flight advances one decision interval, and :meth:`_costs`, :meth:`_reward`, :meth:`_terminated`,
+:meth:`_truncated` and :meth:`_info` read its record; the observation comes from
+:func:`hale_env.envs.observation.observe` and the aircraft's own sky model
+(:class:`hale_env.onboard.OnboardModel`).
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 from typing import Any
 
@@ -18,84 +23,17 @@ import numpy as np
 from gymnasium import spaces
 
 from .. import rotation as rot
-from ..config import ConfigError
-from ..earth import OMEGA_IE, radii
+from ..earth import OMEGA_IE
 from ..flight import Flight, FlightRecord, Guidance
-from ..nav.kalman import IDX_ATT, IDX_POS
+from ..onboard import Frames, OnboardModel
 from ..scenario import ScenarioConfig, draw_start, load_scenario, route_command
-from ..sim.sensor_sky import (SK_ELEVATION, SK_EXCLUDED, SK_MAG, SK_MOON_ANGLE, SK_SIZE, SK_SUN_ANGLE,
-                              sensor_sky_kernel)
-from ..sim.star_sensor import N_SENSORS, SENSOR_NAMES, StarSensors
+from ..sim.sensor_sky import SK_EXCLUDED, SK_MAG
+from ..sim.star_sensor import N_SENSORS, StarSensors
 from ..sim.trajectory import S_EULER, S_POS
-from ..sky.ephemeris import aircraft_position_i, compute_ephemeris, moon_direction_from, sun_moon_at
-from ..units import ARCSEC, DEG
-
-MANOEUVRES = ("hold_route", "offset_left", "offset_right", "weave", "climb", "descend")
-N_MANOEUVRES = len(MANOEUVRES)
-ACTION_FAMILIES = ("sensors", "manoeuvre", "joint")
-
-# --- the observation layout ------------------------------------------------------------------------
-_GLOBAL = [
-    ("time_fraction", 0.0, 1.0, "time since the start / episode length"),
-    ("sin_heading", -1.0, 1.0, "sin of the estimated heading psi (from North, East positive)"),
-    ("cos_heading", -1.0, 1.0, "cos of the estimated heading"),
-    ("pitch_rad", -0.5, 0.5, "estimated pitch theta, rad"),
-    ("roll_rad", -0.8, 0.8, "estimated roll phi_r, rad"),
-    ("altitude_offset", -5.0, 5.0, "(estimated altitude - 15 km) / 1 km"),
-    ("sin_lat", -1.0, 1.0, "sin of the estimated latitude"),
-    ("cos_lat", 0.0, 1.0, "cos of the estimated latitude"),
-    ("log10_sigma_north_m", -3.0, 8.0, "log10 of the filter's 1-sigma north position error, m"),
-    ("log10_sigma_east_m", -3.0, 8.0, "log10 of the filter's 1-sigma east position error, m"),
-    ("log10_sigma_phi_x_arcsec", -4.0, 7.0, "log10 of the filter's 1-sigma misalignment Phi_x, arcsec"),
-    ("log10_sigma_phi_y_arcsec", -4.0, 7.0, "log10 of the filter's 1-sigma misalignment Phi_y, arcsec"),
-    ("log10_sigma_phi_z_arcsec", -4.0, 7.0, "log10 of the filter's 1-sigma misalignment Phi_z, arcsec"),
-    ("sun_elevation_rad", -math.pi / 2, math.pi / 2, "sun elevation at the estimated position, rad (-pi/2: no sun)"),
-    ("moon_elevation_rad", -math.pi / 2, math.pi / 2, "moon elevation (topocentric), rad (-pi/2: no moon)"),
-    ("moon_illuminated_fraction", 0.0, 1.0, "illuminated fraction of the moon (0 without a moon)"),
-    ("route_heading_offset_rad", -math.pi, math.pi, "route heading - estimated heading, wrapped, rad"),
-    ("route_altitude_offset", -10.0, 10.0, "(route altitude - estimated altitude) / 1 km"),
-]
-_PER_SENSOR = [
-    ("sun_angle", 0.0, 1.0, "angle of the boresight from the sun / pi (1: no sun)"),
-    ("moon_angle", 0.0, 1.0, "angle of the boresight from the moon / pi (1: no moon)"),
-    ("elevation_rad", -math.pi / 2, math.pi / 2, "boresight elevation above the horizon, rad"),
-    ("limiting_magnitude", -2.0, 12.0, "predicted limiting magnitude of the sensor (sky background)"),
-    ("excluded", 0.0, 1.0, "1 if the sensor is predicted inside a sun, moon or horizon exclusion zone"),
-    ("log1p_predicted_stars", 0.0, 9.0, "log(1 + catalogue stars predicted in the field at the estimated attitude "
-                                         "and the predicted limiting magnitude; 0 if excluded)"),
-    ("stars_last", 0.0, 100.0, "mean stars the sensor saw per update in the last interval"),
-    ("on_last", 0.0, 1.0, "1 if the sensor ran in the last interval"),
-]
-_TAIL = [
-    ("log1p_nis_last", 0.0, 20.0, "log(1 + mean normalised innovation squared per measurement, last interval)"),
-    ("star_update_fraction_last", 0.0, 1.0, "fraction of the last interval's updates with at least one star"),
-]
-OBSERVATION_LAYOUT = (_GLOBAL + [(f"sensor_{SENSOR_NAMES[j]}_{name}", lo, hi, f"sensor {SENSOR_NAMES[j]}: {doc}")
-                                 for j in range(N_SENSORS) for name, lo, hi, doc in _PER_SENSOR] + _TAIL)
-N_OBS = len(OBSERVATION_LAYOUT)
-_G = {name: k for k, (name, *_rest) in enumerate(OBSERVATION_LAYOUT)}
-_S0 = len(_GLOBAL)
-_P = {name: k for k, (name, *_rest) in enumerate(_PER_SENSOR)}
-
-
-def sensor_sets(budget: int) -> list[tuple[bool, bool, bool]]:
-    """The allowed sensor selections: every non-empty subset of at most ``budget`` sensors,
-    by size, then in order (I; II; III; I+II; I+III; II+III; I+II+III)."""
-    out = []
-    for size in range(1, budget + 1):
-        for combo in itertools.combinations(range(N_SENSORS), size):
-            out.append(tuple(j in combo for j in range(N_SENSORS)))
-    return out
-
-
-def _table(rows) -> str:
-    lines = ["    ====  ==============================  ===============  ==========================================",
-             "    idx   name                            range            meaning",
-             "    ====  ==============================  ===============  =========================================="]
-    for k, (name, lo, hi, doc) in enumerate(rows):
-        lines.append(f"    {k:<4}  {name:<30}  [{lo:.3g}, {hi:.3g}]".ljust(70) + f" {doc}")
-    lines.append(lines[0])
-    return "\n".join(lines)
+from ..sky.ephemeris import compute_ephemeris
+from ..units import DEG
+from .actions import ACTION_FAMILIES, HOLD_ROUTE, MANOEUVRES, N_MANOEUVRES, action_type, sensor_sets
+from .observation import HIGH, LOW, N_OBS, OBSERVATION_LAYOUT, layout_table, observe
 
 
 class StarNavEnv(gym.Env):
@@ -203,21 +141,17 @@ class StarNavEnv(gym.Env):
                 {**scenario.model_dump(), **overrides}, source=f"scenario {scenario.name} with overrides")
         else:
             self.scenario = load_scenario(scenario, **overrides)
+        sc = self.scenario
         self.action_family = action_family
         self.render_mode = render_mode
-        self.sensor_sets = sensor_sets(self.scenario.max_active_sensors)
-        n_sets = len(self.sensor_sets)
-        if action_family == "sensors":
-            self.action_space = spaces.Discrete(n_sets)
-        elif action_family == "manoeuvre":
-            self.action_space = spaces.Discrete(N_MANOEUVRES)
-        else:
-            self.action_space = spaces.MultiDiscrete([n_sets, N_MANOEUVRES])
-        low = np.array([lo for _, lo, _, _ in OBSERVATION_LAYOUT], dtype=np.float32)
-        high = np.array([hi for _, _, hi, _ in OBSERVATION_LAYOUT], dtype=np.float32)
-        self.observation_space = spaces.Box(low, high, dtype=np.float32)
-        self._sensors = StarSensors(self.scenario.flight.sensors, epoch_jyear=self.scenario.flight.catalog_epoch_jyear)
+        self.sensor_sets = sensor_sets(sc.max_active_sensors)
+        self.actions = action_type(action_family, len(self.sensor_sets))
+        self.action_space = self.actions.space
+        self.observation_space = spaces.Box(LOW.copy(), HIGH.copy(), dtype=np.float32)
+        self._sensors = StarSensors(sc.flight.sensors, epoch_jyear=sc.flight.catalog_epoch_jyear)
+        self.onboard = OnboardModel(sc.flight, self._sensors, sc.magnitude_schedule, sc.schedule_period_s)
         self.flight: Flight | None = None
+        self.ephemeris = None
         self._renderer = None
         self._history: dict[str, list] = {}
 
@@ -236,7 +170,7 @@ class StarNavEnv(gym.Env):
                                             step_s=min(60.0, sc.decision_interval_s))
                           if sc.sky == "real" else None)
         self.flight = Flight(flight_cfg, seed=int(s_flight.generate_state(1)[0]), sensors=self._sensors,
-                             ephemeris=self.ephemeris)
+                             ephemeris=self.ephemeris, keep_history=False)
         self.steps = 0
         self._alt_cmd = self.start["altitude_m"]
         self._route_alt_offset = 0.0
@@ -247,67 +181,16 @@ class StarNavEnv(gym.Env):
     def step(self, action):
         if self.flight is None:
             raise RuntimeError("call reset() before step()")
-        sensor_index, manoeuvre = self._decode(action)
-        sc = self.scenario
-        if sensor_index is None:
-            active = self._rule_sensors()
-            sensor_index = self.sensor_sets.index(active)
-        else:
-            active = self.sensor_sets[sensor_index]
-        guidance = self._guidance(manoeuvre)
-        mag_cap = None
-        if sc.magnitude_schedule is not None:
-            k = min(int(self.flight.time // sc.schedule_period_s), len(sc.magnitude_schedule) - 1)
-            mag_cap = sc.magnitude_schedule[k]
-        record = self.flight.advance(sc.decision_interval_s, active_sensors=active, mag_limit=mag_cap,
-                                     guidance=guidance)
+        record, sensor_index, manoeuvre, active = self._apply(action)
         self._last = record
         self.steps += 1
-
-        on = record.sensor_on
-        cost_sun = float(np.mean(np.sum(on & record.in_sun, axis=1)))
-        cost_moon = float(np.mean(np.sum(on & record.in_moon, axis=1)))
-        cost_horizon = float(np.mean(np.sum(on & record.low_elevation, axis=1)))
-        cost = cost_sun + cost_moon
-        mean_err_km = float(np.mean(record.horizontal_error_m)) / 1000.0
-        att_rms = float(np.sqrt(np.mean(np.sum(record.attitude_error_arcsec**2, axis=1))))
-        w = sc.reward
-        reward = -(w.position_weight * mean_err_km + w.attitude_weight * att_rms + w.cost_weight * cost)
-
-        truth = self.flight.truth
-        h_true = float(truth[S_POS + 2])
-        diverged = float(record.horizontal_error_m.max()) > sc.divergence_m or not np.isfinite(reward)
-        envelope = not (sc.altitude_min_m - 100.0 <= h_true <= sc.altitude_max_m + 100.0) or abs(truth[S_POS]) > 80 * DEG
+        costs = self._costs(record)
+        reward = self._reward(record, costs)
+        diverged, envelope = self._terminated(record, reward)
         terminated = bool(diverged or envelope)
-        truncated = bool(not terminated and self.steps >= sc.n_steps)
-
-        self._history["t"].append(self.flight.time)
-        self._history["error"].append(float(record.horizontal_error_m[-1]))
-        self._history["stars"].append(record.stars.mean(axis=0))
-        self._history["cost"].append(cost)
-        self._history["active"].append(np.array(active))
-        info = {
-            "time_s": self.flight.time,
-            "horizontal_error_m": float(record.horizontal_error_m[-1]),
-            "mean_horizontal_error_m": float(np.mean(record.horizontal_error_m)),
-            "attitude_error_arcsec": record.attitude_error_arcsec[-1].copy(),
-            "attitude_rms_arcsec": att_rms,
-            "velocity_error_mps": record.velocity_error_mps[-1].copy(),
-            "altitude_error_m": float(record.altitude_error_m[-1]),
-            "stars_per_sensor": record.stars.mean(axis=0),
-            "active_sensors": np.array(active, dtype=bool),
-            "sensor_set": int(sensor_index),
-            "manoeuvre": MANOEUVRES[manoeuvre],
-            "limiting_magnitude": record.limiting_magnitude.mean(axis=0),
-            "in_sun": record.in_sun.any(axis=0),
-            "in_moon": record.in_moon.any(axis=0),
-            "cost_sun": cost_sun,
-            "cost_moon": cost_moon,
-            "cost_horizon": cost_horizon,
-            "cost": cost,
-            "diverged": bool(diverged),
-            "envelope_broken": bool(envelope),
-        }
+        truncated = self._truncated(terminated)
+        self._remember(record, costs, active)
+        info = self._info(record, costs, sensor_index, manoeuvre, active, diverged, envelope)
         if self.render_mode == "human":
             self.render()
         return self._observation(), float(reward), terminated, truncated, info
@@ -325,11 +208,7 @@ class StarNavEnv(gym.Env):
         man_mask = np.ones(N_MANOEUVRES, dtype=bool)
         man_mask[MANOEUVRES.index("climb")] = self._alt_cmd + step <= self.scenario.altitude_max_m and h < self.scenario.altitude_max_m
         man_mask[MANOEUVRES.index("descend")] = self._alt_cmd - step >= self.scenario.altitude_min_m and h > self.scenario.altitude_min_m
-        if self.action_family == "sensors":
-            return set_mask
-        if self.action_family == "manoeuvre":
-            return man_mask
-        return np.concatenate([set_mask, man_mask])
+        return self.actions.mask(set_mask, man_mask)
 
     def render(self):
         if self.render_mode is None:
@@ -350,6 +229,102 @@ class StarNavEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
 
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_renderer"] = None  # matplotlib's canvas does not copy; it is drawn again on demand
+        return d
+
+    # --- the step's template ---------------------------------------------------------------------
+
+    def _apply(self, action) -> tuple[FlightRecord, int, int, tuple[bool, bool, bool]]:
+        """Decode the action (the family validates it), choose the sensors and the guidance, fly one
+        decision interval; (record, sensor set index, manoeuvre index, sensors on)."""
+        sensor_index, manoeuvre = self.actions.decode(action)
+        sc = self.scenario
+        if sensor_index is None:
+            active = self._rule_sensors()
+            sensor_index = self.sensor_sets.index(active)
+        else:
+            active = self.sensor_sets[sensor_index]
+        guidance = self._guidance(manoeuvre)
+        mag_cap = None
+        if sc.magnitude_schedule is not None:
+            mag_cap = sc.magnitude_schedule[self.onboard.schedule_index(self.flight.time)]
+        record = self.flight.advance(sc.decision_interval_s, active_sensors=active, mag_limit=mag_cap,
+                                     guidance=guidance)
+        return record, sensor_index, manoeuvre, active
+
+    def _costs(self, record: FlightRecord) -> dict[str, float]:
+        """The Safety-Gymnasium style costs of the interval: sensor-fractions of the interval spent
+        running inside the sun's, the moon's and the horizon's zones; ``cost`` sums sun and moon."""
+        on = record.sensor_on
+        cost_sun = float(np.mean(np.sum(on & record.in_sun, axis=1)))
+        cost_moon = float(np.mean(np.sum(on & record.in_moon, axis=1)))
+        cost_horizon = float(np.mean(np.sum(on & record.low_elevation, axis=1)))
+        return {"cost_sun": cost_sun, "cost_moon": cost_moon, "cost_horizon": cost_horizon,
+                "cost": cost_sun + cost_moon}
+
+    def _reward(self, record: FlightRecord, costs: dict[str, float]) -> float:
+        """-(position_weight * mean horizontal error in km + attitude_weight * RMS attitude error
+        in arcsec + cost_weight * cost) over the interval (``scenario.reward``)."""
+        mean_err_km = float(np.mean(record.horizontal_error_m)) / 1000.0
+        att_rms = float(np.sqrt(np.mean(np.sum(record.attitude_error_arcsec**2, axis=1))))
+        w = self.scenario.reward
+        return -(w.position_weight * mean_err_km + w.attitude_weight * att_rms + w.cost_weight * costs["cost"])
+
+    def _terminated(self, record: FlightRecord, reward: float) -> tuple[bool, bool]:
+        """(diverged, envelope broken): the true horizontal error past ``divergence_m`` or a
+        non-finite reward; the truth outside the altitude envelope (100 m margin) or past 80 deg
+        of latitude."""
+        sc = self.scenario
+        truth = self.flight.truth
+        h_true = float(truth[S_POS + 2])
+        diverged = float(record.horizontal_error_m.max()) > sc.divergence_m or not np.isfinite(reward)
+        envelope = not (sc.altitude_min_m - 100.0 <= h_true <= sc.altitude_max_m + 100.0) or abs(truth[S_POS]) > 80 * DEG
+        return bool(diverged), bool(envelope)
+
+    def _truncated(self, terminated: bool) -> bool:
+        return bool(not terminated and self.steps >= self.scenario.n_steps)
+
+    def _remember(self, record: FlightRecord, costs: dict[str, float], active) -> None:
+        """What the renderer's history shows."""
+        self._history["t"].append(self.flight.time)
+        self._history["error"].append(float(record.horizontal_error_m[-1]))
+        self._history["stars"].append(record.stars.mean(axis=0))
+        self._history["cost"].append(costs["cost"])
+        self._history["active"].append(np.array(active))
+
+    def _info(self, record: FlightRecord, costs: dict[str, float], sensor_index: int, manoeuvre: int, active,
+              diverged: bool, envelope: bool) -> dict[str, Any]:
+        att_rms = float(np.sqrt(np.mean(np.sum(record.attitude_error_arcsec**2, axis=1))))
+        return {
+            "time_s": self.flight.time,
+            "horizontal_error_m": float(record.horizontal_error_m[-1]),
+            "mean_horizontal_error_m": float(np.mean(record.horizontal_error_m)),
+            "attitude_error_arcsec": record.attitude_error_arcsec[-1].copy(),
+            "attitude_rms_arcsec": att_rms,
+            "velocity_error_mps": record.velocity_error_mps[-1].copy(),
+            "altitude_error_m": float(record.altitude_error_m[-1]),
+            "stars_per_sensor": record.stars.mean(axis=0),
+            "active_sensors": np.array(active, dtype=bool),
+            "sensor_set": int(sensor_index),
+            "manoeuvre": MANOEUVRES[manoeuvre],
+            "limiting_magnitude": record.limiting_magnitude.mean(axis=0),
+            "in_sun": record.in_sun.any(axis=0),
+            "in_moon": record.in_moon.any(axis=0),
+            "cost_sun": costs["cost_sun"],
+            "cost_moon": costs["cost_moon"],
+            "cost_horizon": costs["cost_horizon"],
+            "cost": costs["cost"],
+            "diverged": bool(diverged),
+            "envelope_broken": bool(envelope),
+        }
+
+    def _info_reset(self) -> dict:
+        return {"time_s": 0.0, "start_utc": self.start["utc"].isoformat(), "lat_deg": self.start["lat_deg"],
+                "lon_deg": self.start["lon_deg"], "heading_deg": self.start["heading_deg"],
+                "cost_sun": 0.0, "cost_moon": 0.0, "cost": 0.0}
+
     # --- the aircraft's own view (for hand-written policies: never the truth) ----------------------
 
     def predicted_sky(self) -> np.ndarray:
@@ -360,12 +335,16 @@ class StarNavEnv(gym.Env):
             raise RuntimeError("call reset() first")
         return self._predicted_sky()
 
-    def estimated_attitude(self) -> tuple[np.ndarray, np.ndarray, float]:
-        """(C_i_b, zeta_i, h): the estimated inertial attitude, zenith and altitude."""
+    def estimated_frames(self) -> Frames:
+        """The navigator's estimated frames now (:meth:`hale_env.onboard.OnboardModel.frames`)."""
         if self.flight is None:
             raise RuntimeError("call reset() first")
-        lat, lon, h, A, _, C_i_b, zeta_i = self._estimated_frames()
-        return C_i_b, zeta_i, h
+        return self.onboard.frames(self.flight)
+
+    def estimated_attitude(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(C_i_b, zeta_i, h): the estimated inertial attitude, zenith and altitude."""
+        fr = self.estimated_frames()
+        return fr.C_i_b, fr.zeta_i, fr.h
 
     def predicted_stars(self) -> np.ndarray:
         """Per sensor, the catalogue stars the aircraft's own sky model predicts in the field now:
@@ -374,7 +353,7 @@ class StarNavEnv(gym.Env):
         (:meth:`hale_env.sim.star_sensor.StarSensors.predicted_counts`). Never the truth."""
         if self.flight is None:
             raise RuntimeError("call reset() first")
-        return self._predicted_stars(self._estimated_frames()[5], self._predicted_sky())
+        return self.onboard.predicted_stars(self.onboard.frames(self.flight).C_i_b, self._predicted_sky())
 
     @property
     def star_sensors(self) -> StarSensors:
@@ -382,16 +361,6 @@ class StarNavEnv(gym.Env):
         return self._sensors
 
     # --- helpers -------------------------------------------------------------------------------
-
-    def _decode(self, action) -> tuple[int | None, int]:
-        if not self.action_space.contains(np.asarray(action, dtype=np.int64) if self.action_family == "joint" else action):
-            raise ValueError(f"action {action!r} is outside the action space {self.action_space}")
-        if self.action_family == "sensors":
-            return int(action), 0
-        if self.action_family == "manoeuvre":
-            return None, int(action)
-        a = np.asarray(action, dtype=np.int64)
-        return int(a[0]), int(a[1])
 
     def _route(self) -> tuple[float, float]:
         return route_command(self.scenario, self.flight.time, self.start)
@@ -427,102 +396,12 @@ class StarNavEnv(gym.Env):
         chosen = set(order[: self.scenario.max_active_sensors])
         return tuple(j in chosen for j in range(N_SENSORS))
 
-    def _estimated_frames(self):
-        f = self.flight
-        lat, lon, h = (float(v) for v in f.pos_ins)
-        A = f.A0 + OMEGA_IE * f.time
-        C_n_b = f.C_ins.T
-        C_i_b = rot.C_i_b_from_relative(C_n_b, A, lat, lon)
-        zeta_i = rot.C_i_e(A).T @ rot.unit_from_lonlat(lon, lat)
-        return lat, lon, h, A, C_n_b, np.ascontiguousarray(C_i_b), np.ascontiguousarray(zeta_i)
-
-    def _sun_moon(self, lat, lon, h, A):
-        sun = np.zeros(3)
-        moon = np.zeros(3)
-        frac = 0.0
-        if self.ephemeris is not None:
-            e = self.ephemeris
-            moon_r = np.zeros(3)
-            sun_moon_at(e.t_s, e.sun_i, e.moon_r_i, self.flight.time, sun, moon_r)
-            r_air = np.empty(3)
-            aircraft_position_i(lat, lon, h, A, r_air)
-            moon_direction_from(moon_r, r_air, moon)
-            frac = float(np.interp(self.flight.time, e.t_s, e.moon_illuminated_fraction))
-        return sun, moon, frac
-
     def _predicted_sky(self) -> np.ndarray:
         """The sensors' sky from the aircraft's own estimate (sensor_sky_kernel columns)."""
-        lat, lon, h, A, _, C_i_b, zeta_i = self._estimated_frames()
-        sun, moon, frac = self._sun_moon(lat, lon, h, A)
-        f = self.flight
-        C_i_s = np.ascontiguousarray(self._sensors.C_b_s @ C_i_b)
-        out = np.zeros((N_SENSORS, SK_SIZE))
-        cap = np.asarray(self._sensors.mag_limit, dtype=float).copy()
-        sc = self.scenario
-        if sc.magnitude_schedule is not None:
-            k = min(int(f.time // sc.schedule_period_s), len(sc.magnitude_schedule) - 1)
-            cap = np.minimum(cap, sc.magnitude_schedule[k])
-        sensor_sky_kernel(C_i_s, zeta_i, sun, moon, frac, min(max(h, 0.0), 25000.0),
-                          sc.flight.sky_model == "background", cap, f._bg, f._excl, out)
-        return out
-
-    def _predicted_stars(self, C_i_b: np.ndarray, sky: np.ndarray) -> np.ndarray:
-        return self._sensors.predicted_counts(C_i_b, sky[:, SK_MAG], sky[:, SK_EXCLUDED] > 0.5)
+        return self.onboard.sky(self.flight)
 
     def _observation(self) -> np.ndarray:
-        f = self.flight
-        lat, lon, h, A, C_n_b, C_i_b, zeta_i = self._estimated_frames()
-        psi, theta, phi_r = rot.euler_from_C_n_b(C_n_b)
-        sun, moon, frac = self._sun_moon(lat, lon, h, A)
-        sky = self._predicted_sky()
-        R_M, R_N = radii(lat)
-        R_M, R_N = R_M + h, R_N + h
-        P = f.P
-        obs = np.zeros(N_OBS)
-        obs[_G["time_fraction"]] = min(f.time / self.scenario.episode_s, 1.0)
-        obs[_G["sin_heading"]], obs[_G["cos_heading"]] = math.sin(psi), math.cos(psi)
-        obs[_G["pitch_rad"]], obs[_G["roll_rad"]] = theta, phi_r
-        obs[_G["altitude_offset"]] = (h - 15000.0) / 1000.0
-        obs[_G["sin_lat"]], obs[_G["cos_lat"]] = math.sin(lat), math.cos(lat)
-        obs[_G["log10_sigma_north_m"]] = math.log10(max(math.sqrt(max(P[IDX_POS, IDX_POS], 0.0)) * R_M, 1e-3))
-        obs[_G["log10_sigma_east_m"]] = math.log10(max(math.sqrt(max(P[IDX_POS + 1, IDX_POS + 1], 0.0)) * R_N * math.cos(lat), 1e-3))
-        for k, axis in enumerate("xyz"):
-            s = math.sqrt(max(P[IDX_ATT + k, IDX_ATT + k], 0.0)) / ARCSEC
-            obs[_G[f"log10_sigma_phi_{axis}_arcsec"]] = math.log10(max(s, 1e-4))
-        up = zeta_i
-        obs[_G["sun_elevation_rad"]] = math.asin(float(np.clip(sun @ up, -1, 1))) if sun.any() else -math.pi / 2
-        obs[_G["moon_elevation_rad"]] = math.asin(float(np.clip(moon @ up, -1, 1))) if moon.any() else -math.pi / 2
-        obs[_G["moon_illuminated_fraction"]] = frac
-        route_heading, route_alt = self._route()
-        obs[_G["route_heading_offset_rad"]] = float(rot.wrap_pi(route_heading * DEG - psi))
-        obs[_G["route_altitude_offset"]] = (route_alt - h) / 1000.0
-        last = self._last
-        predicted = self._predicted_stars(C_i_b, sky)
-        for j in range(N_SENSORS):
-            base = _S0 + j * len(_PER_SENSOR)
-            obs[base + _P["sun_angle"]] = sky[j, SK_SUN_ANGLE] / math.pi
-            obs[base + _P["moon_angle"]] = sky[j, SK_MOON_ANGLE] / math.pi
-            obs[base + _P["elevation_rad"]] = sky[j, SK_ELEVATION]
-            obs[base + _P["limiting_magnitude"]] = sky[j, SK_MAG]
-            obs[base + _P["excluded"]] = sky[j, SK_EXCLUDED]
-            obs[base + _P["log1p_predicted_stars"]] = math.log1p(float(predicted[j]))
-            if last is not None:
-                obs[base + _P["stars_last"]] = float(last.stars[:, j].mean())
-                obs[base + _P["on_last"]] = float(last.sensor_on[:, j].any())
-        if last is not None:
-            n_meas = max(int(last.measurements.sum()) + len(last), 1)
-            obs[_G["log1p_nis_last"]] = math.log1p(float(last.nis.sum()) / n_meas)
-            obs[_G["star_update_fraction_last"]] = float(np.mean(last.stars.sum(axis=1) > 0))
-        obs = obs.astype(np.float32)
-        if not np.all(np.isfinite(obs)):
-            raise FloatingPointError(f"non-finite observation elements: "
-                                     f"{[OBSERVATION_LAYOUT[k][0] for k in np.flatnonzero(~np.isfinite(obs))]}")
-        return obs
-
-    def _info_reset(self) -> dict:
-        return {"time_s": 0.0, "start_utc": self.start["utc"].isoformat(), "lat_deg": self.start["lat_deg"],
-                "lon_deg": self.start["lon_deg"], "heading_deg": self.start["heading_deg"],
-                "cost_sun": 0.0, "cost_moon": 0.0, "cost": 0.0}
+        return observe(self.onboard, self.flight, self.scenario, self.start, self._last)
 
     def _render_state(self):
         from .render import RenderState
@@ -535,7 +414,7 @@ class StarNavEnv(gym.Env):
         C_i_b = rot.C_i_b_from_relative(C_n_b, A, lat, lon)
         C_i_n = rot.C_e_n(lat, lon) @ rot.C_i_e(A)
         zeta_i = C_i_n[2]
-        sun, moon, frac = self._sun_moon(lat, lon, h, A)
+        sun, moon, frac = self.onboard.sun_moon(self.flight, Frames(f.time, lat, lon, h, A, C_n_b, C_i_b, zeta_i, C_i_n))
 
         def az_el(v_n):
             return np.array([math.atan2(v_n[0], v_n[1]), math.asin(float(np.clip(v_n[2], -1, 1)))])
@@ -578,7 +457,7 @@ class StarNavEnv(gym.Env):
         )
 
 
-StarNavEnv.__doc__ = StarNavEnv.__doc__.replace("{OBS_TABLE}", _table(OBSERVATION_LAYOUT)).replace("{{", "{").replace("}}", "}")
+StarNavEnv.__doc__ = StarNavEnv.__doc__.replace("{OBS_TABLE}", layout_table(OBSERVATION_LAYOUT)).replace("{{", "{").replace("}}", "}")
 
 
 class StarNavSensorsEnv(StarNavEnv):
@@ -603,4 +482,4 @@ class StarNavJointEnv(StarNavEnv):
 
 
 __all__ = ["StarNavEnv", "StarNavSensorsEnv", "StarNavManoeuvreEnv", "StarNavJointEnv", "OBSERVATION_LAYOUT",
-           "N_OBS", "MANOEUVRES", "sensor_sets"]
+           "N_OBS", "MANOEUVRES", "N_MANOEUVRES", "HOLD_ROUTE", "sensor_sets"]

@@ -44,7 +44,7 @@ from numba import njit
 from pydantic import Field
 
 from ..config import StrictModel
-from ..sim.star_sensor import RefractionConfig
+from ..atmosphere import RefractionConfig
 from ..units import ARCSEC
 from .kalman import IDX_ATT, IDX_POS, joseph_update_scalar
 

@@ -26,7 +26,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field, field_validator
 
-from ..atmosphere import apparent_from_real_kernel, refraction_coefficients, refraction_kernel
+from ..atmosphere import RefractionConfig, apparent_from_real_kernel, refraction_coefficients
 from ..config import StrictModel
 from ..rotation import R1, R3
 from ..sky.catalog import (MAG_LIMIT_RANGE, StarCatalog, StarIndex, build_index, load_catalog, query_cone,
@@ -47,13 +47,6 @@ def _three(value, name: str) -> tuple[float, float, float]:
     if len(value) != N_SENSORS:
         raise ValueError(f"{name} needs one value or {N_SENSORS} (sensors I, II, III), got {len(value)}")
     return tuple(float(v) for v in value)
-
-
-class RefractionConfig(StrictModel):
-    """The refraction law used to make the stars (truth) and to correct them (navigator)."""
-
-    model: Literal["paper", "physical"] = "paper"
-    alpha_A: float = Field(1.009, gt=0.5, lt=2.0, description="Almanac factor of eq. 2 (1.009 for alpha_s = 70 deg)")
 
 
 class StarSensorConfig(StrictModel):

@@ -26,21 +26,20 @@ Truth stepping (numba, the 10 Hz loop). The truth state is a float64[TRUTH_SIZE]
 
 ``truth_step`` needs only the state and the command of the moment (targets and ramp rates), not
 the segment table, so environments can choose commands online. Position comes from the very
-:func:`hale_env.nav.sins.position_update` of the INS, and the IMU increments from
-:func:`hale_env.nav.sins.increments_from_truth`, the exact inverse of the mechanisation: the
+:func:`hale_env.strapdown.position_update` of the INS, and the IMU increments from
+:func:`hale_env.strapdown.increments_from_truth`, the exact inverse of the mechanisation: the
 truth's increments are *defined* by the navigator's algorithm, so an ideal IMU keeps the INS on
-the truth to rounding. This is the one place where the truth layer uses the navigator layer
-(a deliberate exception to the layering of DESIGN.md: the increments are exact only relative to
-a given mechanisation).
+the truth to rounding. The mechanisation lives below both layers, in :mod:`hale_env.strapdown`.
 
 The loop of one IMU step is (``truth_imu_step`` does all of it)::
 
     i = segment_index(t_start, t + 0.5 * dt)            # the command active over the step
     truth_step(state, bank[i], pitch[i], roll_rate[i], pitch_rate[i], speed, dt)
     truth_C_b_n_prev(state, C_prev); truth_C_b_n(state, C)
-    increments_from_truth(C_prev, C, state[14:17], state[4:7], state[11:14], hist, dt, dth, dv)
+    increments_from_truth(C_prev, C, state[14:17], state[4:7], state[11:14], hist, dt, dth, dv, work)
 
-where ``hist`` is the truth's own float64[12] history (``sins.init_history`` at the start).
+where ``hist`` is the truth's own float64[12] history (``strapdown.init_history`` at the start)
+and ``work`` the (13, 3) scratch of :func:`truth_work`.
 
 Segment boundaries on the IMU grid (durations in whole multiples of dt; the helpers give whole
 seconds) make each turn and climb change the heading and height by exactly its design amount.
@@ -52,13 +51,13 @@ import math
 from typing import Optional
 
 import numpy as np
-from numba import carray, njit
+from numba import njit
 from pydantic import Field, model_validator
 from scipy.optimize import brentq
 
 from ..config import StrictModel
 from ..earth import WGS84_A, WGS84_B
-from ..nav.sins import HIST_SIZE, _stack_f64, increments_from_truth, init_history, position_update
+from ..strapdown import HIST_SIZE, WORK_ROWS, increments_from_truth, init_history, position_update
 from ..rotation import C_n_b_from_euler_kernel
 from ..units import DEG, G0
 
@@ -477,19 +476,27 @@ def truth_C_b_n_prev(state, out):
     _C_b_n_from_euler(state[S_EULER_PREV + 0], state[S_EULER_PREV + 1], state[S_EULER_PREV + 2], out)
 
 
+TRUTH_WORK_ROWS = 6 + WORK_ROWS
+
+
+def truth_work() -> np.ndarray:
+    """The (13, 3) float64 scratch of :func:`truth_imu_step`."""
+    return np.empty((TRUTH_WORK_ROWS, 3))
+
+
 @njit(cache=True)
 def truth_imu_step(state, hist, bank_target, pitch_target, roll_rate, pitch_rate, speed, dt,
-                   dtheta_out, dv_out):
+                   dtheta_out, dv_out, work):
     """truth_step, then the exact IMU increments of that step into dtheta_out, dv_out (and the
-    truth's history ``hist`` advanced). Allocation-free."""
+    truth's history ``hist`` advanced). Allocation-free: ``work`` is :func:`truth_work`."""
     truth_step(state, bank_target, pitch_target, roll_rate, pitch_rate, speed, dt)
-    C_prev = carray(_stack_f64(9), (3, 3))
-    C = carray(_stack_f64(9), (3, 3))
+    C_prev = work[0:3]
+    C = work[3:6]
     truth_C_b_n_prev(state, C_prev)
     truth_C_b_n(state, C)
     increments_from_truth(C_prev, C, state[S_VEL_PREV:S_VEL_PREV + 3], state[S_VEL:S_VEL + 3],
                           state[S_POS_PREV:S_POS_PREV + 3],
-                          hist, dt, dtheta_out, dv_out)
+                          hist, dt, dtheta_out, dv_out, work[6:])
 
 
 @njit(cache=True)
@@ -506,12 +513,13 @@ def _simulate_kernel(t_start, bank, pitch, roll_rate, pitch_rate, speed, lat, lo
     hist_out = np.empty((n + 1, HIST_SIZE))
     dtheta = np.empty((n, 3))
     dv = np.empty((n, 3))
+    work = np.empty((TRUTH_WORK_ROWS, 3))
     two_pi = 2.0 * math.pi
     for k in range(n + 1):
         if k > 0:
             i = segment_index(t_start, (k - 0.5) * dt)
             truth_imu_step(state, hist, bank[i], pitch[i], roll_rate[i], pitch_rate[i], speed, dt,
-                           dtheta[k - 1], dv[k - 1])
+                           dtheta[k - 1], dv[k - 1], work)
         t[k] = k * dt
         for j in range(3):
             pos[k, j] = state[S_POS + j]
@@ -545,6 +553,6 @@ def simulate_truth(plan: FlightPlanConfig, dt: float = 0.1, duration_s: float | 
 __all__ = [
     "SegmentConfig", "FlightPlanConfig", "level", "turn", "climb", "paper_cycle_segments",
     "segment_table", "plan_profile", "segment_index", "truth_init", "truth_step", "truth_C_b_n",
-    "truth_C_b_n_prev", "truth_imu_step", "simulate_truth", "TRUTH_SIZE", "S_T", "S_POS", "S_VEL",
+    "truth_C_b_n_prev", "truth_imu_step", "truth_work", "TRUTH_WORK_ROWS", "simulate_truth", "TRUTH_SIZE", "S_T", "S_POS", "S_VEL",
     "S_EULER", "S_PSI_DOT", "S_POS_PREV", "S_VEL_PREV", "S_EULER_PREV",
 ]

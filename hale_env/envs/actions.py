@@ -1,0 +1,120 @@
+"""The action families of the environments as small objects (after highway-env's ``ActionType``):
+each says what its space is, how an action decodes into (sensor set, manoeuvre), and how the
+masks of the allowed sensor sets and manoeuvres become its mask.
+
+* :class:`SensorActions` (``StarNav-v0``): ``Discrete(n_sets)``, an index into the sensor sets;
+  the aircraft holds its route.
+* :class:`ManoeuvreActions` (``StarNavManoeuvre-v0``): ``Discrete(6)``, the manoeuvre; the sensors
+  run by the environment's fixed rule.
+* :class:`JointActions` (``StarNavJoint-v0``): ``MultiDiscrete([n_sets, 6])``, both.
+
+A new family is one more class here and one more id in :mod:`hale_env.envs`.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from gymnasium import spaces
+
+from ..sim.star_sensor import N_SENSORS
+
+MANOEUVRES = ("hold_route", "offset_left", "offset_right", "weave", "climb", "descend")
+N_MANOEUVRES = len(MANOEUVRES)
+HOLD_ROUTE = 0
+
+
+def sensor_sets(budget: int) -> list[tuple[bool, bool, bool]]:
+    """The allowed sensor selections: every non-empty subset of at most ``budget`` sensors,
+    by size, then in order (I; II; III; I+II; I+III; II+III; I+II+III)."""
+    out = []
+    for size in range(1, budget + 1):
+        for combo in itertools.combinations(range(N_SENSORS), size):
+            out.append(tuple(j in combo for j in range(N_SENSORS)))
+    return out
+
+
+class ActionType:
+    """One action family. ``decode(action)`` returns (sensor set index or None for the
+    environment's rule, manoeuvre index) and raises ValueError for an action outside the space;
+    ``mask(set_mask, manoeuvre_mask)`` is the family's ``action_masks()`` (sb3-contrib
+    convention; a MultiDiscrete's component masks concatenated)."""
+
+    family: str = ""
+
+    def __init__(self, n_sets: int):
+        self.n_sets = int(n_sets)
+        self.space = self.make_space()
+
+    def make_space(self) -> spaces.Space:
+        raise NotImplementedError
+
+    def _check(self, action, as_array=False):
+        value = np.asarray(action, dtype=np.int64) if as_array else action
+        if not self.space.contains(value):
+            raise ValueError(f"action {action!r} is outside the action space {self.space}")
+
+    def decode(self, action) -> tuple[int | None, int]:
+        raise NotImplementedError
+
+    def mask(self, set_mask: np.ndarray, manoeuvre_mask: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class SensorActions(ActionType):
+    family = "sensors"
+
+    def make_space(self):
+        return spaces.Discrete(self.n_sets)
+
+    def decode(self, action):
+        self._check(action)
+        return int(action), HOLD_ROUTE
+
+    def mask(self, set_mask, manoeuvre_mask):
+        return set_mask
+
+
+class ManoeuvreActions(ActionType):
+    family = "manoeuvre"
+
+    def make_space(self):
+        return spaces.Discrete(N_MANOEUVRES)
+
+    def decode(self, action):
+        self._check(action)
+        return None, int(action)
+
+    def mask(self, set_mask, manoeuvre_mask):
+        return manoeuvre_mask
+
+
+class JointActions(ActionType):
+    family = "joint"
+
+    def make_space(self):
+        return spaces.MultiDiscrete([self.n_sets, N_MANOEUVRES])
+
+    def decode(self, action):
+        self._check(action, as_array=True)
+        a = np.asarray(action, dtype=np.int64)
+        return int(a[0]), int(a[1])
+
+    def mask(self, set_mask, manoeuvre_mask):
+        return np.concatenate([set_mask, manoeuvre_mask])
+
+
+ACTION_TYPES = {cls.family: cls for cls in (SensorActions, ManoeuvreActions, JointActions)}
+ACTION_FAMILIES = tuple(ACTION_TYPES)
+
+
+def action_type(family: str, n_sets: int) -> ActionType:
+    """The action family of that name ("sensors", "manoeuvre", "joint")."""
+    if family not in ACTION_TYPES:
+        raise ValueError(f"unknown action_family {family!r}; known: {', '.join(ACTION_FAMILIES)}")
+    return ACTION_TYPES[family](n_sets)
+
+
+__all__ = ["ActionType", "SensorActions", "ManoeuvreActions", "JointActions", "ACTION_TYPES", "ACTION_FAMILIES",
+           "MANOEUVRES", "N_MANOEUVRES", "HOLD_ROUTE", "action_type", "sensor_sets"]

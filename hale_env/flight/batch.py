@@ -1,0 +1,401 @@
+"""Flights in Python: :class:`FlightBatch` (N flights of one configuration, advanced in one numba
+call, parallel over flights) and :class:`Flight` (one seeded flight, a batch of one).
+
+Randomness (DESIGN.md): four streams per flight spawned from one SeedSequence(seed): IMU (its
+per-flight errors and sample noise), star sensor noise, altimeter noise, initial errors. Changing
+the sensor selection changes only what the star stream is used for, never the IMU noise of the
+flight. Same seed and same calls give bit-identical results, alone or in a batch, on any number
+of threads.
+
+The state of a flight is one row of :data:`~hale_env.flight.state.FLIGHT_DTYPE` plus the states of
+its three in-flight random streams: :meth:`FlightBatch.get_state` / :meth:`FlightBatch.set_state`
+save and restore it, small and picklable, and the continuation is bit-identical.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+from numba.typed import List as TypedList
+
+from ..atmosphere import MODEL_CODE
+from ..nav.navigator import MODE_CODE, star_sigma
+from ..rotation import C_n_b_from_euler, rotvec_to_dcm_kernel
+from ..sim.autopilot import G_SIZE, Guidance
+from ..sim.imu import draw_imu
+from ..sim.star_sensor import N_SENSORS, StarSensors
+from ..sim.trajectory import S_EULER, S_POS, S_T, S_VEL, segment_table, truth_init
+from ..sky.background import params as background_params
+from ..sky.ephemeris import Ephemeris
+from ..strapdown import init_history
+from ..units import ARCSEC, DEG
+from .config import FlightConfig, filter_imu_model
+from .loop import advance_batch, advance_serial
+from .record import RECORD_DTYPE, FlightRecord
+from .state import EPH_WINDOW, FLIGHT_DTYPE, WORK_DTYPE, FlightConsts
+
+
+def make_consts(cfg: FlightConfig, sensors: StarSensors, sky_on: bool) -> FlightConsts:
+    """The constants of a batch of flights of ``cfg`` with ``sensors``."""
+    dt = cfg.imu.dt
+    steps = cfg.navigator.update_interval_s / dt
+    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+        raise ValueError(f"navigator.update_interval_s = {cfg.navigator.update_interval_s} s must be a whole "
+                         f"number of IMU periods ({dt} s)")
+    r, n = cfg.sensors.refraction, cfg.navigator.refraction
+    alt_sigma = cfg.navigator.altimeter_noise_m or max(cfg.altimeter.noise_m, 0.01)
+    seg = tuple(np.ascontiguousarray(a) for a in segment_table(cfg.plan))
+    return FlightConsts(
+        dt=float(dt), update_every=int(round(steps)), mode=MODE_CODE[cfg.navigator.mode],
+        speed=float(cfg.plan.speed_mps), seg_t=seg[0], seg_bank=seg[1], seg_pitch=seg[2], seg_roll_rate=seg[3],
+        seg_pitch_rate=seg[4], sky_on=bool(sky_on), use_background=cfg.sky_model == "background",
+        bg_params=np.ascontiguousarray(background_params(cfg.sky_background)),
+        excl_params=np.ascontiguousarray(cfg.exclusion.params()),
+        true_alpha_A=float(r.alpha_A), true_model=MODEL_CODE[r.model], nav_alpha_A=float(n.alpha_A),
+        nav_model=MODEL_CODE[n.model], star_r2=float(star_sigma(cfg.navigator, cfg.sensors.noise_arcsec) ** 2),
+        sigma_alt=float(cfg.altimeter.noise_m), bias_alt=float(cfg.altimeter.bias_m), alt_r2=float(alt_sigma ** 2),
+        q_vertical=float(cfg.navigator.vertical_accel_psd), index=sensors.index, C_b_s=sensors.C_b_s,
+        tan_half_fov=sensors.tan_half_fov, sigma_star=float(sensors.sigma))
+
+
+class FlightBatch:
+    """N flights of one configuration and one sensor suite (layer 5), advanced together.
+
+    ``FlightBatch(config, n, sensors=None, sky=False)`` allocates the rows; :meth:`start` (re)starts
+    flight i from its seed, its own start (latitude, longitude, altitude, heading: the plan's by
+    default) and, with ``sky``, its ephemeris; :meth:`advance` flies every flight for the same
+    time with its own command and returns one array of :data:`RECORD_DTYPE` rows per flight.
+    """
+
+    def __init__(self, config: FlightConfig | None = None, n: int = 1, sensors: StarSensors | None = None,
+                 sky: bool = False, parallel: bool = True):
+        self.config = cfg = config or FlightConfig()
+        if cfg.sky_model == "background" and not sky:
+            raise ValueError("sky_model = 'background' needs an ephemeris (hale_env.sky.ephemeris.compute_ephemeris)")
+        if n < 1:
+            raise ValueError(f"a batch needs at least one flight, got n = {n}")
+        self.sensors = sensors or StarSensors(cfg.sensors, epoch_jyear=cfg.catalog_epoch_jyear)
+        if sensors is not None and sensors.config != cfg.sensors:
+            raise ValueError("the StarSensors passed in were built from another StarSensorConfig")
+        self.sky = bool(sky)
+        self.parallel = bool(parallel)  # threads over flights (numba's NUMBA_NUM_THREADS) when n > 1
+        self.consts = make_consts(cfg, self.sensors, self.sky)
+        self.dt = cfg.imu.dt
+        self.update_every = self.consts.update_every
+        self.imu_model = filter_imu_model(cfg.imu)
+        self._fm = self.imu_model.vector(self.dt)
+        self.n = int(n)
+        self.rows = np.zeros(self.n, FLIGHT_DTYPE)
+        self._work = np.zeros(self.n, WORK_DTYPE)
+        self.seeds = [None] * self.n
+        self.ephemerides: list[Ephemeris | None] = [None] * self.n
+        self._eph_first = np.zeros(self.n, dtype=np.int64)  # sample index of each window's first entry
+        self._gens = [[None] * self.n for _ in range(3)]  # imu, star, altimeter Generators
+        self._typed = None
+
+    # --- starting a flight ----------------------------------------------------------------------
+
+    def start(self, i: int, seed: int, start: dict | None = None, ephemeris: Ephemeris | None = None) -> None:
+        """(Re)start flight ``i`` at t = 0 from ``seed``: its four random streams, the truth at its
+        start (``start``: lat_deg, lon_deg, h_m, heading_deg, default the plan's), its IMU's
+        drawn errors, the INS with the initial errors of Sec. 5.3.1 and the filter's P0; with
+        ``sky``, its ephemeris (the real sun and moon, and the Earth's rotation angle at t0)."""
+        cfg = self.config
+        if self.sky and ephemeris is None:
+            raise ValueError("this batch flies under the real sky: start() needs the flight's ephemeris")
+        self.rows[i:i + 1] = np.zeros(1, FLIGHT_DTYPE)
+        self._work[i:i + 1] = np.zeros(1, WORK_DTYPE)
+        row = self.rows[i]
+        seed = int(seed)
+        self.seeds[i] = seed
+        ss = np.random.SeedSequence(seed)
+        s_imu, s_star, s_alt, s_init = ss.spawn(4)
+        gens = (np.random.Generator(np.random.PCG64(s_imu)), np.random.Generator(np.random.PCG64(s_star)),
+                np.random.Generator(np.random.PCG64(s_alt)))
+        rng_init = np.random.Generator(np.random.PCG64(s_init))
+        for k in range(3):
+            self._gens[k][i] = gens[k]
+        self._typed = None
+
+        plan = cfg.plan
+        p = {"lat_deg": plan.lat_deg, "lon_deg": plan.lon_deg, "h_m": plan.h_m, "heading_deg": plan.heading_deg}
+        p.update(start or {})
+        # the Earth's rotation angle at t0: the ephemeris's (the real sky of a date) or the plan's
+        self.ephemerides[i] = ephemeris
+        row["A0"] = float(ephemeris.A0) if ephemeris is not None else plan.A0_deg * DEG
+        if ephemeris is not None:
+            self._fill_window(i, 0)
+        else:
+            row["eph_n"] = 2
+
+        # the truth at t0
+        truth = row["truth"]
+        truth_init(truth, p["lat_deg"] * DEG, p["lon_deg"] * DEG, p["h_m"], p["heading_deg"] * DEG, plan.speed_mps)
+        init_history(row["hist_true"], truth[S_VEL:S_VEL + 3], truth[S_POS:S_POS + 3])
+
+        # the IMU of this flight (its errors, drawn), and the filter's model of it (from the spec)
+        row["imu_p"], row["imu_s"] = draw_imu(cfg.imu, gens[0])
+        row["fm"] = self._fm
+
+        # the INS at t0, with the initial errors of Sec. 5.3.1
+        ie = cfg.navigator.initial_error
+        sig = np.array([ie.velocity_mps] * 3 + [ie.attitude_arcsec * ARCSEC] * 3
+                       + [ie.position_arcsec * ARCSEC] * 2 + [ie.altitude_m])
+        err = sig * (rng_init.standard_normal(9) if ie.random else np.ones(9))
+        C_b_n_true = C_n_b_from_euler(*truth[S_EULER:S_EULER + 3]).T
+        E = np.empty((3, 3))
+        rotvec_to_dcm_kernel(-err[3:6], E)  # (I - [Phi x]) to first order
+        row["C_ins"] = np.ascontiguousarray(E @ C_b_n_true)
+        row["vel_ins"] = truth[S_VEL:S_VEL + 3] + err[0:3]
+        row["pos_ins"] = truth[S_POS:S_POS + 3] + err[6:9]
+        init_history(row["hist_ins"], row["vel_ins"], row["pos_ins"])
+
+        # the filter
+        n_x = self.imu_model.n_states
+        row["n_x"] = n_x
+        row["P"][:n_x * n_x] = np.diag(np.concatenate([sig**2, self.imu_model.p0_biases()])).ravel()
+        row["Phi_acc"][:n_x * n_x] = np.eye(n_x).ravel()
+
+    # --- the ephemeris window -------------------------------------------------------------------
+
+    def _fill_window(self, i: int, first: int) -> None:
+        eph = self.ephemerides[i]
+        m = min(EPH_WINDOW, eph.t_s.shape[0] - first)
+        row = self.rows[i]
+        row["eph_n"] = m
+        row["eph_t"][:m] = eph.t_s[first:first + m]
+        row["eph_sun"][:m] = eph.sun_i[first:first + m]
+        row["eph_moon"][:m] = eph.moon_r_i[first:first + m]
+        row["eph_frac"][:m] = eph.moon_illuminated_fraction[first:first + m]
+        self._eph_first[i] = first
+
+    def set_ephemeris(self, i: int, ephemeris: Ephemeris) -> None:
+        """Fly flight i under another sky from now on (the same table layout: tests and what-ifs);
+        the Earth rotation angle at t0 stays the flight's."""
+        if not self.sky:
+            raise ValueError("this batch flies without a sky (night): it has no ephemeris to replace")
+        self.ephemerides[i] = ephemeris
+        self._fill_window(i, int(self._eph_first[i]))
+
+    def _cover(self, i: int, t0: float, t1: float) -> None:
+        """Slide flight i's ephemeris window so that it holds the samples around [t0, t1]."""
+        eph = self.ephemerides[i]
+        if eph is None:
+            return
+        step, n = eph.step_s, eph.t_s.shape[0]
+        need_lo = max(0, int(math.floor(t0 / step)) - 1)
+        need_hi = min(n - 1, int(math.ceil(t1 / step)) + 1)
+        if need_hi - need_lo + 1 > EPH_WINDOW:
+            raise ValueError(f"an interval of {t1 - t0} s spans more than the {EPH_WINDOW} ephemeris samples a "
+                             f"flight holds ({EPH_WINDOW * step} s); advance in shorter intervals")
+        first = int(self._eph_first[i])
+        if need_lo < first or need_hi >= first + int(self.rows[i]["eph_n"]):
+            self._fill_window(i, need_lo)
+
+    # --- flying -----------------------------------------------------------------------------------
+
+    def _typed_lists(self):
+        if self._typed is None:
+            if any(g is None for g in self._gens[0]):
+                raise RuntimeError("every flight of the batch must be started (start(i, seed)) before advance()")
+            self._typed = tuple(TypedList(g) for g in self._gens)
+        return self._typed
+
+    def steps_for(self, seconds: float) -> int:
+        n_steps = seconds / self.dt
+        if not (np.isfinite(n_steps) and n_steps > 0 and abs(n_steps - round(n_steps)) < 1e-6):
+            raise ValueError(f"seconds = {seconds!r} must be a positive whole number of IMU periods ({self.dt} s)")
+        return int(round(n_steps))
+
+    def advance(self, seconds: float, active: np.ndarray | None = None, mag_limit: np.ndarray | None = None,
+                guidance: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Fly every flight ``seconds`` more (a whole number of IMU periods). ``active`` (N, 3)
+        bool: the sensors on (default all); ``mag_limit`` (N, 3): caps of the limiting magnitude
+        (default the sensors' own); ``guidance`` (N, G_SIZE) autopilot vectors
+        (:meth:`hale_env.sim.autopilot.Guidance.vector`), or None to fly the plan's segments.
+
+        Returns (records (N, rows) of RECORD_DTYPE, rows written (N,))."""
+        n_steps = self.steps_for(seconds)
+        N = self.n
+        act = np.ones((N, N_SENSORS), dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_)
+        if act.shape != (N, N_SENSORS):
+            raise ValueError(f"active must be ({N}, {N_SENSORS}) booleans (sensors I, II, III per flight), "
+                             f"got shape {act.shape}")
+        mags = (np.broadcast_to(self.sensors.mag_limit, (N, N_SENSORS)) if mag_limit is None
+                else np.broadcast_to(np.asarray(mag_limit, dtype=float), (N, N_SENSORS)))
+        if np.any(~np.isfinite(mags)) or np.any(mags > self.sensors.catalog.mag_limit):
+            raise ValueError(f"mag_limit {mag_limit!r} must be finite and no fainter than the catalogue's cut "
+                             f"{self.sensors.catalog.mag_limit}")
+        rows = self.rows
+        rows["cmd_active"] = act
+        rows["cmd_mag"] = mags
+        if guidance is None:
+            rows["cmd_guide_mode"] = 0
+            rows["cmd_guide"] = 0.0
+        else:
+            g = np.asarray(guidance, dtype=float)
+            if g.shape != (N, G_SIZE):
+                raise ValueError(f"guidance must be ({N}, {G_SIZE}) autopilot vectors, got shape {g.shape}")
+            rows["cmd_guide_mode"] = 1
+            rows["cmd_guide"] = g
+        for i in range(N):
+            t = float(rows[i]["truth"][S_T])
+            self._cover(i, t, t + seconds)
+        n_rows = int(np.max((rows["sub_step"] + n_steps) // self.update_every))
+        records = np.zeros((N, n_rows), RECORD_DTYPE)
+        written = np.zeros(N, dtype=np.int64)
+        rng_imu, rng_star, rng_alt = self._typed_lists()
+        kernel = advance_batch if (self.parallel and N > 1) else advance_serial
+        kernel(rows, self._work, records, self.consts, n_steps, rng_imu, rng_star, rng_alt, written)
+        return records, written
+
+    # --- state --------------------------------------------------------------------------------------
+
+    def time(self, i: int = 0) -> float:
+        return float(self.rows[i]["truth"][S_T])
+
+    def get_state(self, i: int) -> dict[str, Any]:
+        """Flight i's state: its row and its random streams (small, picklable)."""
+        return {"row": self.rows[i].copy(), "seed": self.seeds[i], "ephemeris": self.ephemerides[i],
+                "eph_first": int(self._eph_first[i]),
+                "rng": tuple(self._gens[k][i].bit_generator.state for k in range(3))}
+
+    def set_state(self, i: int, state: dict[str, Any]) -> None:
+        """Put back what :meth:`get_state` returned (for this batch's configuration)."""
+        self.rows[i] = state["row"]
+        self.seeds[i] = state["seed"]
+        self.ephemerides[i] = state["ephemeris"]
+        self._eph_first[i] = state["eph_first"]
+        for k in range(3):
+            if self._gens[k][i] is None:
+                self._gens[k][i] = np.random.Generator(np.random.PCG64())
+                self._typed = None
+            self._gens[k][i].bit_generator.state = state["rng"][k]
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_typed"] = None  # numba's typed lists are rebuilt from the Generators
+        return d
+
+    def __setstate__(self, d):
+        self.__dict__.update(d)
+
+
+class Flight:
+    """One seeded flight of the paper's navigator (layer 5): a :class:`FlightBatch` of one.
+
+    Parameters
+    ----------
+    config : FlightConfig, optional
+        The paper's 4 h setting by default.
+    seed : int
+        Seeds the four random streams (IMU, star noise, altimeter, initial errors).
+    sensors : StarSensors, optional
+        A prebuilt sensor suite (catalogue and index) to share between flights.
+    ephemeris : Ephemeris, optional
+        The real sun and moon (needed by ``sky_model = "background"``).
+    keep_history : bool
+        Keep every record for :meth:`history` (default True; an environment passes False, so
+        that a flight's memory does not grow with its length).
+
+    ``advance(seconds, active_sensors=(True, True, True), mag_limit=None, guidance=None)`` flies
+    the next ``seconds`` (a whole number of IMU periods) and returns a :class:`FlightRecord`.
+    """
+
+    def __init__(self, config: FlightConfig | None = None, seed: int = 0, sensors: StarSensors | None = None,
+                 ephemeris: Ephemeris | None = None, keep_history: bool = True):
+        cfg = config or FlightConfig()
+        if cfg.sky_model == "background" and ephemeris is None:
+            raise ValueError("sky_model = 'background' needs an ephemeris (hale_env.sky.ephemeris.compute_ephemeris)")
+        self.batch = FlightBatch(cfg, 1, sensors=sensors, sky=ephemeris is not None)
+        self.batch.start(0, seed, ephemeris=ephemeris)
+        self.keep_history = keep_history
+        self._records: list[FlightRecord] = []
+
+    # the configuration and the parts a user reads (views into the flight's row)
+    config = property(lambda self: self.batch.config)
+    sensors = property(lambda self: self.batch.sensors)
+    seed = property(lambda self: self.batch.seeds[0])
+    @property
+    def ephemeris(self) -> Ephemeris | None:
+        return self.batch.ephemerides[0]
+
+    @ephemeris.setter
+    def ephemeris(self, ephemeris: Ephemeris) -> None:
+        self.batch.set_ephemeris(0, ephemeris)
+
+    dt = property(lambda self: self.batch.dt)
+    update_every = property(lambda self: self.batch.update_every)
+    mode = property(lambda self: self.batch.config.navigator.mode)
+    imu_model = property(lambda self: self.batch.imu_model)
+    row = property(lambda self: self.batch.rows[0])
+    truth = property(lambda self: self.batch.rows[0]["truth"], doc="the truth state (trajectory.S_* layout)")
+    C_ins = property(lambda self: self.batch.rows[0]["C_ins"], doc="the INS attitude C_b^n")
+    vel_ins = property(lambda self: self.batch.rows[0]["vel_ins"], doc="the INS velocity, E-N-U, m/s")
+    pos_ins = property(lambda self: self.batch.rows[0]["pos_ins"], doc="the INS position (lat, lon, h)")
+    bias_hat = property(lambda self: self.batch.rows[0]["bias_hat"], doc="the INS's bias compensation")
+    imu_params = property(lambda self: self.batch.rows[0]["imu_p"], doc="the IMU's drawn errors (sim.imu.P_*)")
+    imu_state = property(lambda self: self.batch.rows[0]["imu_s"], doc="the IMU's wandering biases (sim.imu.S_*)")
+    A0 = property(lambda self: float(self.batch.rows[0]["A0"]), doc="the Earth rotation angle at t0, rad")
+
+    @property
+    def x(self) -> np.ndarray:
+        n = int(self.batch.rows[0]["n_x"])
+        return self.batch.rows[0]["x"][:n]
+
+    @property
+    def P(self) -> np.ndarray:
+        """The filter's covariance (n_x, n_x), a view into the flight's row."""
+        n = int(self.batch.rows[0]["n_x"])
+        return self.batch.rows[0]["P"][:n * n].reshape(n, n)
+
+    @property
+    def _rng_imu(self) -> np.random.Generator:
+        return self.batch._gens[0][0]
+
+    @property
+    def _rng_alt(self) -> np.random.Generator:
+        return self.batch._gens[2][0]
+
+    @property
+    def time(self) -> float:
+        """Seconds flown since t0."""
+        return self.batch.time(0)
+
+    def advance(self, seconds: float, active_sensors: Sequence[bool] = (True, True, True),
+                mag_limit: float | Sequence[float] | None = None, guidance: Guidance | None = None) -> FlightRecord:
+        """Fly ``seconds`` more with the given sensors on; return the interval's record.
+
+        ``mag_limit`` (one value or one per sensor) overrides the configured limiting magnitudes
+        for this interval (the paper's 24 h schedule); with ``sky_model = "background"`` it caps
+        the background model's. ``guidance`` hands the truth to the autopilot for the interval
+        (the environments' manoeuvres); without it the flight plan's segments are flown.
+        """
+        self.batch.steps_for(seconds)
+        active = np.asarray(active_sensors, dtype=np.bool_)
+        if active.shape != (N_SENSORS,):
+            raise ValueError(f"active_sensors must give {N_SENSORS} booleans (sensors I, II, III), got {active_sensors!r}")
+        mags = None if mag_limit is None else np.broadcast_to(np.asarray(mag_limit, dtype=float), (N_SENSORS,))[None]
+        guide = None if guidance is None else guidance.vector()[None]
+        records, written = self.batch.advance(seconds, active[None], mags, guide)
+        record = FlightRecord(records[0, :written[0]])
+        if self.keep_history:
+            self._records.append(record)
+        return record
+
+    def history(self) -> FlightRecord:
+        """Every row so far (with ``keep_history``)."""
+        return FlightRecord.concatenate(self._records)
+
+    def get_state(self) -> dict[str, Any]:
+        """The flight's state (its row and random streams): small and picklable."""
+        return self.batch.get_state(0)
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Put back what :meth:`get_state` returned; the continuation is bit-identical."""
+        self.batch.set_state(0, state)
+
+
+__all__ = ["FlightBatch", "Flight", "make_consts"]

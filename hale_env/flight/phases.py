@@ -1,0 +1,371 @@
+"""The phases of the 10 Hz loop of one flight, each a small numba function of the flight's row
+``f`` (:data:`~hale_env.flight.state.FLIGHT_DTYPE`), its scratch ``w``
+(:data:`~hale_env.flight.state.WORK_DTYPE`) and the batch's constants ``c``
+(:class:`~hale_env.flight.state.FlightConsts`):
+
+* every IMU step (0.1 s): :func:`truth_and_imu` (the truth advances under its command and gives
+  the exact increments, the IMU corrupts them), :func:`ins_and_transition` (the INS compensates
+  and mechanises, F accumulates into the transition matrix);
+* every update (0.5 s): :func:`propagate_covariance`, :func:`star_epoch` (the frames, the sky the
+  sensors face, the stars they see and the star measurement), :func:`altimeter_and_feedback`
+  (the altimeter's update, the feedback into the INS and the reset of x), :func:`write_record`.
+
+:func:`hale_env.flight.loop.advance_flight` strings them together. The arithmetic is the
+paper's navigator of :mod:`hale_env.nav` on the truth of :mod:`hale_env.sim`; these functions
+only say in which order, on which row.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..atmosphere import refraction_coefficients_kernel
+from ..earth import OMEGA_IE, normal_gravity, radii
+from ..nav.cns import correct_refraction_kernel
+from ..nav.kalman import (FM_DECAY_A, FM_DECAY_G, FM_INV_TAU_A, FM_INV_TAU_G, FM_Q_ACCEL, FM_Q_GYRO, F_matrix,
+                          IDX_ACCEL, IDX_ACCEL_GM, IDX_ATT, IDX_GYRO, IDX_GYRO_GM, IDX_POS, IDX_VEL, N_STATES,
+                          accumulate_transition, bias_process_noise, cholesky_lower, process_noise, propagate,
+                          unmodelled_process_noise)
+from ..nav.navigator import altimeter_update, star_information, star_update
+from ..rotation import C_e_n_kernel, C_i_e_kernel, euler_from_C_n_b_kernel, rotvec_to_dcm_kernel
+from ..sim.autopilot import G_PITCH_RATE, G_ROLL_RATE, autopilot
+from ..sim.imu import imu_measure
+from ..sim.sensor_sky import SK_EXCLUDED, SK_IN_MOON, SK_IN_SUN, SK_LOW, SK_MAG, sensor_sky_kernel
+from ..sim.star_sensor import observe_kernel, perturb_direction_kernel
+from ..sim.trajectory import S_POS, S_T, S_VEL, segment_index, truth_C_b_n, truth_imu_step
+from ..sky.ephemeris import aircraft_position_i, moon_direction_from, sun_moon_at
+from ..strapdown import matmul3, shift_history, sins_step
+from ..units import ARCSEC
+from .state import MAX_STARS
+
+
+@njit(cache=True)
+def square(flat, n):
+    """The n x n matrix stored in the first n^2 entries of a flat row field (a C-contiguous view)."""
+    return flat[:n * n].reshape((n, n))
+
+
+@njit(cache=True)
+def _transpose(A, out):
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = A[j, i]
+
+
+@njit(cache=True)
+def _is_positive_definite(P, L):
+    """True if P is exactly symmetric and its Cholesky factor (into L) exists."""
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            if P[i, j] != P[j, i]:
+                return False
+    return cholesky_lower(P, L)
+
+
+@njit(cache=True)
+def _quadratic_inverse(P, start, m, e):
+    """e^T (P[start:start+m, start:start+m])^-1 e (m = 2 or 3); NaN when that block of P is
+    singular (a state the filter is told is known exactly, e.g. an ideal IMU)."""
+    S = np.empty((m, m))
+    for i in range(m):
+        for j in range(m):
+            S[i, j] = P[start + i, start + j]
+    scale = 0.0
+    for i in range(m):
+        scale = max(scale, S[i, i])
+    if not scale > 0.0 or abs(np.linalg.det(S)) <= 1e-12 * scale**m:
+        return np.nan
+    return float(e @ np.linalg.solve(S, e))
+
+
+# --- every IMU step -------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def truth_and_imu(f, w, c, rng_imu):
+    """The truth advances one IMU period under its command (the plan's segment, or the
+    autopilot's guidance) and yields the exact increments; the IMU corrupts them (into w.dth,
+    w.dv) and the interval's sums grow."""
+    truth = f.truth
+    dt = c.dt
+    if f.cmd_guide_mode == 0:
+        i = segment_index(c.seg_t, truth[S_T] + 0.5 * dt)
+        truth_imu_step(truth, f.hist_true, c.seg_bank[i], c.seg_pitch[i], c.seg_roll_rate[i], c.seg_pitch_rate[i],
+                       c.speed, dt, w.dth, w.dv, w.tw)
+    else:
+        guide = f.cmd_guide
+        bank_t, pitch_t = autopilot(truth, guide, c.speed, dt)
+        truth_imu_step(truth, f.hist_true, bank_t, pitch_t, guide[G_ROLL_RATE], guide[G_PITCH_RATE],
+                       c.speed, dt, w.dth, w.dv, w.tw)
+    imu_measure(f.imu_p, f.imu_s, rng_imu, w.dth, w.dv, dt)
+    sums = f.imu_sums
+    for a in range(3):
+        sums[a] += w.dth[a]
+        sums[3 + a] += w.dv[a]
+
+
+@njit(cache=True)
+def ins_and_transition(f, w, c):
+    """The INS compensates its bias estimates (the Gauss-Markov parts decaying), mechanises one
+    step, and F accumulates into the transition matrix. True when the step ends an update
+    interval."""
+    dth, dv = w.dth, w.dv
+    bias_hat, fm = f.bias_hat, f.fm
+    for a in range(3):
+        dth[a] -= (bias_hat[a] + bias_hat[6 + a]) * c.dt
+        dv[a] -= (bias_hat[3 + a] + bias_hat[9 + a]) * c.dt
+        bias_hat[6 + a] *= fm[FM_DECAY_G]
+        bias_hat[9 + a] *= fm[FM_DECAY_A]
+    sins_step(f.C_ins, f.vel_ins, f.pos_ins, f.hist_ins, dth, dv, c.dt, w.f_n, w.sw)
+    n = f.n_x
+    F = square(w.F, n)
+    F_matrix(f.pos_ins, f.vel_ins, w.f_n, f.C_ins, F, False, True, fm[FM_INV_TAU_G], fm[FM_INV_TAU_A])
+    accumulate_transition(square(f.Phi_acc, n), F, c.dt)
+    f.sub_step += 1
+    if f.sub_step < c.update_every:
+        return False
+    f.sub_step = 0
+    return True
+
+
+# --- every update -------------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def propagate_covariance(f, w, c):
+    """P <- Phi P Phi^T + Qd over the update interval: the white noises, the biases' process
+    noise, the unmodelled IMU errors of the interval (its increments), the vertical disturbance;
+    then Phi starts again from the identity."""
+    n = f.n_x
+    Qd = square(w.Qd, n)
+    fm, sums, pos_ins = f.fm, f.imu_sums, f.pos_ins
+    T_upd = c.update_every * c.dt
+    process_noise(f.C_ins, fm[FM_Q_GYRO], fm[FM_Q_ACCEL], T_upd, Qd)
+    Qd[IDX_VEL + 2, IDX_VEL + 2] += c.q_vertical * T_upd
+    bias_process_noise(Qd, fm, T_upd)
+    g_T = normal_gravity(pos_ins[0], pos_ins[2]) * T_upd
+    dv_off = w.dv_off
+    dv_off[0], dv_off[1], dv_off[2] = sums[3], sums[4], sums[5] - g_T
+    unmodelled_process_noise(Qd, fm, sums[0:3], dv_off)
+    for r in range(6):
+        sums[r] = 0.0
+    Phi_acc = square(f.Phi_acc, n)
+    propagate(square(f.P, n), Phi_acc, Qd, square(w.work, n))
+    for r in range(n):
+        for k in range(n):
+            Phi_acc[r, k] = 1.0 if r == k else 0.0
+
+
+@njit(cache=True)
+def star_epoch(f, w, c, rng_star):
+    """The star sensors at the update epoch: the true and the INS frames, the sky each sensor
+    faces (exclusion zones, limiting magnitude) from the true state, the stars the running,
+    unexcluded sensors see (refracted, in the field, with noise), and the navigator's star
+    measurement (refraction corrected about the INS zenith, or not) applied to the filter.
+    Leaves in w: t, the frames, the sky, n_star, counts, n_meas, nis."""
+    truth, pos_ins = f.truth, f.pos_ins
+    C_ie, C_en, T3 = w.C_ie, w.C_en, w.T3
+    C_bn_true, C_nb_true, C_nb_ins = w.C_bn_true, w.C_nb_true, w.C_nb_ins
+    C_ib_true, C_ib_ins, zeta_i, zeta_b = w.C_ib_true, w.C_ib_ins, w.zeta_i, w.zeta_b
+    t = truth[S_T]
+    w.t = t
+    A = f.A0 + OMEGA_IE * t
+    C_i_e_kernel(A, C_ie)
+    truth_C_b_n(truth, C_bn_true)
+    _transpose(C_bn_true, C_nb_true)
+    C_e_n_kernel(truth[S_POS], truth[S_POS + 1], C_en)
+    matmul3(C_nb_true, C_en, T3)
+    matmul3(T3, C_ie, C_ib_true)
+    # true zenith in i: C_e^i (Up in e), Up in e = row 3 of C_e^n
+    for r in range(3):
+        zeta_i[r] = C_ie[0, r] * C_en[2, 0] + C_ie[1, r] * C_en[2, 1] + C_ie[2, r] * C_en[2, 2]
+    _transpose(f.C_ins, C_nb_ins)
+    C_e_n_kernel(pos_ins[0], pos_ins[1], C_en)
+    matmul3(C_nb_ins, C_en, T3)
+    matmul3(T3, C_ie, C_ib_ins)
+    for r in range(3):
+        zeta_b[r] = C_nb_ins[r, 2]  # Up in b by the INS
+
+    counts = w.counts
+    counts[0] = 0
+    counts[1] = 0
+    counts[2] = 0
+    n_star = 0
+    n_meas = 0
+    nis = 0.0
+    C_i_s = w.C_i_s
+    for j in range(c.C_b_s.shape[0]):
+        matmul3(c.C_b_s[j], C_ib_true, C_i_s[j])
+    # the sky the sensors face, from the true state: exclusion zones and limiting magnitudes
+    sun_i, moon_r, moon_dir = w.sun_i, w.moon_r, w.moon_dir
+    if c.sky_on:
+        m = f.eph_n
+        eph_t = f.eph_t[:m]
+        sun_moon_at(eph_t, f.eph_sun[:m], f.eph_moon[:m], t, sun_i, moon_r)
+        frac = np.interp(t, eph_t, f.eph_frac[:m])
+        aircraft_position_i(truth[S_POS], truth[S_POS + 1], truth[S_POS + 2], A, w.r_air)
+        moon_direction_from(moon_r, w.r_air, moon_dir)
+    else:
+        frac = 0.0
+    sky = w.sky
+    sensor_sky_kernel(C_i_s, zeta_i, sun_i, moon_dir, frac, truth[S_POS + 2], c.use_background, f.cmd_mag,
+                      c.bg_params, c.excl_params, sky)
+    active, effective, mags = f.cmd_active, w.effective, w.mags
+    any_active = False
+    for j in range(active.shape[0]):
+        effective[j] = 1 if (active[j] != 0 and sky[j, SK_EXCLUDED] < 0.5) else 0
+        mags[j] = sky[j, SK_MAG]
+        any_active = any_active or effective[j] != 0
+    if c.mode != 2 and any_active:
+        u_a, u_r, v_meas, v_corr, v_true = w.u_a, w.u_r, w.v_meas, w.v_corr, w.v_true
+        star_idx, sensor_id = w.star_idx, w.sensor_id
+        A_t, B_t = refraction_coefficients_kernel(truth[S_POS + 2], c.true_alpha_A, c.true_model)
+        n_star = observe_kernel(c.index, C_i_s, c.tan_half_fov, mags, effective, zeta_i, A_t, B_t,
+                                w.cand, star_idx, sensor_id, u_a)
+        n_star = min(n_star, MAX_STARS)
+        for l in range(n_star):
+            for r in range(3):
+                u_r[l, r] = c.index.u[star_idx[l], r]
+            for r in range(3):
+                v_true[r] = C_ib_true[r, 0] * u_a[l, 0] + C_ib_true[r, 1] * u_a[l, 1] + C_ib_true[r, 2] * u_a[l, 2]
+            n1 = rng_star.standard_normal()
+            n2 = rng_star.standard_normal()
+            perturb_direction_kernel(v_true, n1, n2, c.sigma_star, v_meas[l])
+            counts[sensor_id[l]] += 1
+        if n_star > 0:
+            if c.mode == 0:  # corrected: refraction removed about the INS zenith (Fig. 9)
+                A_n, B_n = refraction_coefficients_kernel(min(max(pos_ins[2], 0.0), 25000.0),
+                                                          c.nav_alpha_A, c.nav_model)
+                correct_refraction_kernel(v_meas[:n_star], zeta_b, A_n, B_n, v_corr[:n_star])
+            else:
+                v_corr[:n_star] = v_meas[:n_star]
+            star_information(u_r, v_corr, n_star, C_ib_ins, w.M, w.Y)
+            n = f.n_x
+            n_meas, nis = star_update(f.x[:n], square(f.P, n), w.M, w.Y, C_nb_ins, pos_ins[0], c.star_r2,
+                                      w.hvec[:n], w.kwork[:2 * n], w.theta_map)
+    w.n_star = n_star
+    w.n_meas = n_meas
+    w.nis = nis
+
+
+@njit(cache=True)
+def altimeter_and_feedback(f, w, c, rng_alt):
+    """The altimeter's update (eq. 36, every mode), then the feedback: the filter's estimate
+    corrects the INS velocity, position, attitude and bias compensation, and x is reset."""
+    truth = f.truth
+    n = f.n_x
+    x = f.x[:n]
+    P = square(f.P, n)
+    h_alt = truth[S_POS + 2] + c.bias_alt + c.sigma_alt * rng_alt.standard_normal()
+    w.nis += altimeter_update(x, P, f.pos_ins[2], h_alt, c.alt_r2, w.hvec[:n], w.kwork[:2 * n])
+
+    dvel, dpos, phi, bias_hat = w.dvel, w.dpos, w.phi, f.bias_hat
+    vel_ins, pos_ins = f.vel_ins, f.pos_ins
+    for r in range(3):
+        dvel[r] = -x[IDX_VEL + r]
+        dpos[r] = -x[IDX_POS + r]
+        vel_ins[r] += dvel[r]
+        pos_ins[r] += dpos[r]
+        phi[r] = x[IDX_ATT + r]
+        bias_hat[r] += x[IDX_GYRO + r]
+        bias_hat[3 + r] += x[IDX_ACCEL + r]
+        if n > N_STATES:
+            bias_hat[6 + r] += x[IDX_GYRO_GM + r]
+            bias_hat[9 + r] += x[IDX_ACCEL_GM + r]
+    # C_b^n(INS) = (I - [Phi x]) C_b^n  ->  C_b^n = exp([Phi x]) C_b^n(INS)
+    C_ins, E, T3 = f.C_ins, w.E, w.T3
+    rotvec_to_dcm_kernel(phi, E)
+    matmul3(E, C_ins, T3)
+    C_ins[:, :] = T3
+    shift_history(f.hist_ins, dvel, dpos)
+    for r in range(n):
+        x[r] = 0.0
+
+
+@njit(cache=True)
+def write_record(f, w, c, rec):
+    """One row of the record after the update: truth errors, stars, NEES, NIS, loss, the
+    filter's sigmas, its health, and the sky of each sensor."""
+    truth, C_ins, pos_ins, vel_ins = f.truth, f.C_ins, f.pos_ins, f.vel_ins
+    n = f.n_x
+    P = square(f.P, n)
+    C_bn_true, C_nb_ins, E, T3 = w.C_bn_true, w.C_nb_ins, w.E, w.T3
+    rec.t = w.t
+    psi_i, th_i, ph_i = euler_from_C_n_b_kernel(C_ins.T)
+    psi_t, th_t, ph_t = euler_from_C_n_b_kernel(C_bn_true.T)
+    d_psi = psi_i - psi_t
+    d_psi -= 2.0 * math.pi * math.floor(d_psi / (2.0 * math.pi) + 0.5)
+    d_ph = ph_i - ph_t
+    d_ph -= 2.0 * math.pi * math.floor(d_ph / (2.0 * math.pi) + 0.5)
+    att = rec.attitude_error_arcsec
+    att[0] = (th_i - th_t) / ARCSEC
+    att[1] = d_ph / ARCSEC
+    att[2] = d_psi / ARCSEC
+    d_lat = pos_ins[0] - truth[S_POS]
+    d_lon = pos_ins[1] - truth[S_POS + 1]
+    for r in range(3):
+        rec.velocity_error_mps[r] = vel_ins[r] - truth[S_VEL + r]
+    rec.position_error_arcsec[0] = d_lat / ARCSEC
+    rec.position_error_arcsec[1] = d_lon / ARCSEC
+    rec.altitude_error_m = pos_ins[2] - truth[S_POS + 2]
+    R_M, R_N = radii(truth[S_POS])
+    dn = d_lat * (R_M + truth[S_POS + 2])
+    de = d_lon * (R_N + truth[S_POS + 2]) * math.cos(truth[S_POS])
+    rec.horizontal_error_m = math.sqrt(dn * dn + de * de)
+    for j in range(3):
+        rec.stars[j] = w.counts[j]
+    # NEES: the true error in the filter's convention, against the filter's P
+    e2, e3 = w.e2, w.e3
+    e2[0], e2[1] = d_lat, d_lon
+    rec.nees_position = _quadratic_inverse(P, IDX_POS, 2, e2)
+    _transpose(C_ins, C_nb_ins)  # updated INS C_n_b
+    matmul3(C_ins, w.C_nb_true, E)  # C_b^n(INS) C_n^b = I - [Phi x]
+    e3[0] = 0.5 * (E[2, 1] - E[1, 2])
+    e3[1] = 0.5 * (E[0, 2] - E[2, 0])
+    e3[2] = 0.5 * (E[1, 0] - E[0, 1])
+    for r in range(3):
+        e3[r] = -e3[r]
+    rec.nees_attitude = _quadratic_inverse(P, IDX_ATT, 3, e3)
+    rec.nis = w.nis
+    rec.measurements = w.n_meas
+    # loss of eq. 26 with the updated INS attitude and zenith, a_l = 1 / n (A11)
+    loss = 0.0
+    n_star = w.n_star
+    if n_star > 0:
+        C_en, C_ib_ins, zeta_b, u_r, v_meas = w.C_en, w.C_ib_ins, w.zeta_b, w.u_r, w.v_meas
+        C_e_n_kernel(pos_ins[0], pos_ins[1], C_en)
+        matmul3(C_nb_ins, C_en, T3)
+        matmul3(T3, w.C_ie, C_ib_ins)
+        for r in range(3):
+            zeta_b[r] = C_nb_ins[r, 2]
+        for l in range(n_star):
+            vr0 = C_ib_ins[0, 0] * u_r[l, 0] + C_ib_ins[0, 1] * u_r[l, 1] + C_ib_ins[0, 2] * u_r[l, 2]
+            vr1 = C_ib_ins[1, 0] * u_r[l, 0] + C_ib_ins[1, 1] * u_r[l, 1] + C_ib_ins[1, 2] * u_r[l, 2]
+            vr2 = C_ib_ins[2, 0] * u_r[l, 0] + C_ib_ins[2, 1] * u_r[l, 1] + C_ib_ins[2, 2] * u_r[l, 2]
+            wa0, wa1, wa2 = v_meas[l, 0], v_meas[l, 1], v_meas[l, 2]
+            s = ((wa1 * vr2 - wa2 * vr1) * zeta_b[0] + (wa2 * vr0 - wa0 * vr2) * zeta_b[1]
+                 + (wa0 * vr1 - wa1 * vr0) * zeta_b[2])
+            loss += s * s
+        loss /= n_star
+    rec.loss = loss
+    rec.sigma_position_m[0] = math.sqrt(max(P[IDX_POS, IDX_POS], 0.0)) * (R_M + truth[S_POS + 2])
+    rec.sigma_position_m[1] = (math.sqrt(max(P[IDX_POS + 1, IDX_POS + 1], 0.0)) * (R_N + truth[S_POS + 2])
+                               * math.cos(truth[S_POS]))
+    for r in range(3):
+        rec.sigma_attitude_arcsec[r] = math.sqrt(max(P[IDX_ATT + r, IDX_ATT + r], 0.0)) / ARCSEC
+    rec.covariance_ok = 1 if _is_positive_definite(P, square(w.L, n)) else 0
+    sky = w.sky
+    for j in range(3):
+        rec.in_sun[j] = 1 if sky[j, SK_IN_SUN] > 0.5 else 0
+        rec.in_moon[j] = 1 if sky[j, SK_IN_MOON] > 0.5 else 0
+        rec.low_elevation[j] = 1 if sky[j, SK_LOW] > 0.5 else 0
+        rec.limiting_magnitude[j] = sky[j, SK_MAG]
+        rec.sensor_on[j] = f.cmd_active[j]
+
+
+__all__ = ["truth_and_imu", "ins_and_transition", "propagate_covariance", "star_epoch", "altimeter_and_feedback",
+           "write_record", "square"]

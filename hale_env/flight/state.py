@@ -1,0 +1,115 @@
+"""One flight state: everything mutable about a flight in one row of a numpy structured array.
+
+``FLIGHT_DTYPE`` holds, per flight, the truth and its history, the INS and its history and bias
+compensation, the filter (x, P, the transition matrix being accumulated, the sub-step counter),
+the IMU's drawn errors and wandering biases, the filter's model of the IMU, the Earth rotation
+angle at t0, the window of the ephemeris the flight is in, and the command of the interval
+(sensors on, magnitude caps, the autopilot's guidance). N flights are N rows: the loop
+(:mod:`hale_env.flight.loop`) advances them in one numba call, parallel over rows. Its random
+streams are numpy Generators kept beside the rows (:class:`hale_env.flight.batch.FlightBatch`).
+
+``WORK_DTYPE`` is one row of scratch per flight (frames, buffers of the star epoch, the work of
+the filter's kernels): allocated once, never saved, fully written before it is read.
+
+:class:`FlightConsts` is what the flights of one batch share: the configuration (IMU period and
+update interval, navigator mode, refraction models, noises, the flight plan's segment table, the
+sky model's coefficients) and the sensors (the catalogue index, the installation, the fields).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..nav.kalman import FM_SIZE, N_STATES_MARKOV
+from ..sim.autopilot import G_SIZE
+from ..sim.imu import P_SIZE as IMU_P_SIZE, S_SIZE as IMU_S_SIZE
+from ..sim.sensor_sky import SK_SIZE
+from ..sim.trajectory import TRUTH_SIZE, TRUTH_WORK_ROWS
+from ..sky.catalog import StarIndex
+from ..strapdown import HIST_SIZE, WORK_ROWS
+
+N_X_MAX = N_STATES_MARKOV  # the largest filter (21 states with Gauss-Markov biases)
+EPH_WINDOW = 256  # ephemeris samples held per flight (a window that slides with the flight)
+MAX_STARS = 256  # stars per update, all sensors; far above the ~25 at M = 8.0
+MAX_CANDIDATES = 4096  # catalogue candidates of one sensor's cone query
+
+f8, i8, b1 = np.float64, np.int64, np.uint8  # b1: a flag (numba records hold no boolean arrays)
+
+FLIGHT_DTYPE = np.dtype([
+    # the truth
+    ("truth", f8, (TRUTH_SIZE,)), ("hist_true", f8, (HIST_SIZE,)),
+    # the INS: attitude, velocity, position, history, bias compensation (drift, bias, their
+    # Gauss-Markov parts), the update interval's measured increments
+    ("C_ins", f8, (3, 3)), ("vel_ins", f8, (3,)), ("pos_ins", f8, (3,)), ("hist_ins", f8, (HIST_SIZE,)),
+    ("bias_hat", f8, (12,)), ("imu_sums", f8, (6,)),
+    # the filter: n_x states (15 or 21); P and Phi_acc are n_x x n_x in the first n_x^2 entries
+    ("n_x", i8), ("x", f8, (N_X_MAX,)), ("P", f8, (N_X_MAX * N_X_MAX,)), ("Phi_acc", f8, (N_X_MAX * N_X_MAX,)),
+    ("sub_step", i8),
+    # the IMU: drawn errors, wandering biases; the filter's model of it
+    ("imu_p", f8, (IMU_P_SIZE,)), ("imu_s", f8, (IMU_S_SIZE,)), ("fm", f8, (FM_SIZE,)),
+    # the sky: the Earth rotation angle at t0, and the window of the ephemeris (eph_n samples)
+    ("A0", f8), ("eph_n", i8), ("eph_t", f8, (EPH_WINDOW,)), ("eph_sun", f8, (EPH_WINDOW, 3)),
+    ("eph_moon", f8, (EPH_WINDOW, 3)), ("eph_frac", f8, (EPH_WINDOW,)),
+    # the command of the interval
+    ("cmd_active", b1, (3,)), ("cmd_mag", f8, (3,)), ("cmd_guide", f8, (G_SIZE,)), ("cmd_guide_mode", i8),
+], align=True)
+
+WORK_DTYPE = np.dtype([
+    # one IMU step
+    ("dth", f8, (3,)), ("dv", f8, (3,)), ("f_n", f8, (3,)), ("sw", f8, (WORK_ROWS, 3)), ("tw", f8, (TRUTH_WORK_ROWS, 3)),
+    # the filter's kernels (flat n_x x n_x)
+    ("F", f8, (N_X_MAX * N_X_MAX,)), ("Qd", f8, (N_X_MAX * N_X_MAX,)), ("work", f8, (N_X_MAX * N_X_MAX,)),
+    ("L", f8, (N_X_MAX * N_X_MAX,)), ("hvec", f8, (N_X_MAX,)), ("kwork", f8, (2 * N_X_MAX,)),
+    ("theta_map", f8, (3, 3)), ("dv_off", f8, (3,)),
+    # frames of the update epoch
+    ("C_bn_true", f8, (3, 3)), ("C_nb_true", f8, (3, 3)), ("C_nb_ins", f8, (3, 3)), ("C_en", f8, (3, 3)),
+    ("C_ie", f8, (3, 3)), ("T3", f8, (3, 3)), ("C_ib_true", f8, (3, 3)), ("C_ib_ins", f8, (3, 3)),
+    ("C_i_s", f8, (3, 3, 3)), ("E", f8, (3, 3)), ("zeta_i", f8, (3,)), ("zeta_b", f8, (3,)),
+    # the sky the sensors face
+    ("sun_i", f8, (3,)), ("moon_r", f8, (3,)), ("moon_dir", f8, (3,)), ("r_air", f8, (3,)),
+    ("sky", f8, (3, SK_SIZE)), ("effective", b1, (3,)), ("mags", f8, (3,)),
+    # the stars of the epoch
+    ("cand", i8, (MAX_CANDIDATES,)), ("star_idx", i8, (MAX_STARS,)), ("sensor_id", i8, (MAX_STARS,)),
+    ("u_a", f8, (MAX_STARS, 3)), ("u_r", f8, (MAX_STARS, 3)), ("v_meas", f8, (MAX_STARS, 3)),
+    ("v_corr", f8, (MAX_STARS, 3)), ("v_true", f8, (3,)), ("M", f8, (3, 3)), ("Y", f8, (3,)),
+    # feedback and record
+    ("dvel", f8, (3,)), ("dpos", f8, (3,)), ("phi", f8, (3,)), ("e2", f8, (2,)), ("e3", f8, (3,)),
+    # what the epoch found
+    ("t", f8), ("n_star", i8), ("n_meas", i8), ("nis", f8), ("counts", i8, (3,)),
+], align=True)
+
+
+class FlightConsts(NamedTuple):
+    """What the flights of one batch share (one configuration, one sensor suite)."""
+
+    dt: float  # IMU period, s
+    update_every: int  # IMU steps per Kalman update
+    mode: int  # navigator mode code (nav.navigator.MODE_CODE)
+    speed: float  # airspeed, m/s
+    seg_t: np.ndarray  # the flight plan's segment table (guide mode 0)
+    seg_bank: np.ndarray
+    seg_pitch: np.ndarray
+    seg_roll_rate: np.ndarray
+    seg_pitch_rate: np.ndarray
+    sky_on: bool  # an ephemeris: the sun and the moon
+    use_background: bool  # the sky-background model sets the limiting magnitudes
+    bg_params: np.ndarray
+    excl_params: np.ndarray
+    true_alpha_A: float  # the refraction the stars are made with
+    true_model: int
+    nav_alpha_A: float  # the refraction the navigator corrects with
+    nav_model: int
+    star_r2: float  # the filter's per-star variance, rad^2
+    sigma_alt: float  # the altimeter's noise and bias, m
+    bias_alt: float
+    alt_r2: float  # the filter's altimeter variance, m^2
+    q_vertical: float  # unmodelled vertical acceleration PSD
+    index: StarIndex  # the catalogue's field-of-view index
+    C_b_s: np.ndarray  # (3, 3, 3) installation
+    tan_half_fov: np.ndarray  # (3,)
+    sigma_star: float  # the sensors' noise, rad
+
+
+__all__ = ["FLIGHT_DTYPE", "WORK_DTYPE", "FlightConsts", "N_X_MAX", "EPH_WINDOW", "MAX_STARS", "MAX_CANDIDATES"]
