@@ -281,44 +281,53 @@ def test_discretize_matches_expm_to_third_order():
         assert rest <= x**4 / 24 * math.exp(x) + 1e-15, f"T = {T}: the remainder is not (F T)^3/6 + O(x^4)"
 
 
-def test_five_imu_steps_at_constant_F_match_discretize_over_half_a_second():
-    F = F_hale()
-    Phi_acc = np.eye(N)
-    for _ in range(5):
-        kf.accumulate_transition(Phi_acc, F, DT_IMU)
-    # accumulate_transition is exactly (I + F dt)^5, to rounding
-    exact = np.linalg.matrix_power(np.eye(N) + F * DT_IMU, 5)
-    assert scaled_norm(Phi_acc - exact) < 1e3 * EPS, "five accumulate_transition steps are not (I + F dt)^5"
-    Phi = np.empty((N, N))
-    kf.discretize(F, T_UPDATE, Phi)
-    # (I + F T/5)^5 - (I + F T + (F T)^2/2) = -0.1 (F T)^2 + 0.08 (F T)^3 + 0.008 (F T)^4 + 0.00032 (F T)^5
-    x = scaled_norm(F) * T_UPDATE
-    diff = scaled_norm(Phi_acc - Phi)
-    assert diff <= 0.1 * x**2 + 0.08 * x**3 + 0.008 * x**4 + 0.00032 * x**5, f"|Phi_acc - Phi| = {diff:.3g}"
-    rest = scaled_norm(Phi_acc - Phi + 0.1 * np.linalg.matrix_power(F * T_UPDATE, 2))
-    assert rest <= 0.08 * x**3 + 0.008 * x**4 + 0.00032 * x**5 + 1e-15
-
-
-@settings(max_examples=50, deadline=None)
-@given(arrays(np.float64, (N, N), elements=st.floats(-1, 1)), arrays(np.float64, int(kf.F_PATTERN.sum()),
-                                                                      elements=st.floats(-1, 1)),
-       st.floats(1e-3, 1.0))
-def test_accumulate_transition_is_I_plus_F_dt_times_Phi_for_any_F_on_the_pattern(Phi0, values, dt):
-    check_accumulate(Phi0, values, dt, kf.F_PATTERN, terms=16)
-
-
-def check_accumulate(Phi0, values, dt, pattern, terms):
-    """accumulate_transition(Phi0, F, dt) = (I + F dt) Phi0 for F with ``values`` on ``pattern``:
-    ``terms`` products and sums per entry, each a relative rounding of eps or an absolute
-    subnormal step."""
-    n = pattern.shape[0]
+def structured_sum(truths, dt=DT_IMU, n=None):
+    """S = sum of F dt over IMU steps at the given states (the flight's add_F_dt), 15 or 21 states."""
+    n = n or N
+    S = np.zeros((n, n))
     F = np.zeros((n, n))
-    F[pattern] = values
-    Phi_acc = Phi0.copy()
-    kf.accumulate_transition(Phi_acc, F, dt)
-    expected = (np.eye(n) + F * dt) @ Phi0
-    bound = 2 * terms * EPS * (np.abs(np.eye(n) + F * dt) @ np.abs(Phi0)) + 2 * terms * np.finfo(float).smallest_subnormal
-    assert (np.abs(Phi_acc - expected) <= bound).all(), "accumulate_transition misses an entry of the pattern"
+    for truth in truths:
+        kf.F_matrix(truth.pos, truth.v, truth.C @ truth.f_b, truth.C, F, False, True,
+                    *((INV_TAU_G, INV_TAU_A) if n > N else (0.0, 0.0)))
+        kf.add_F_dt(S, F, dt)
+    return S
+
+
+@pytest.mark.parametrize("n_states", [15, 21])
+def test_the_flights_transition_is_the_second_order_series_of_the_summed_F(n_states):
+    """transition_from_sum(S) = I + S + S^2/2 (discretize's series) for the S the flight sums,
+    15 states or 21 with Gauss-Markov biases, to rounding; and add_F_dt sums F dt exactly."""
+    S = structured_sum(STATES[:5], n=n_states)
+    F_sum = np.zeros((n_states, n_states))
+    for truth in STATES[:5]:
+        F = np.zeros((n_states, n_states))
+        kf.F_matrix(truth.pos, truth.v, truth.C @ truth.f_b, truth.C, F, False, True,
+                    *((INV_TAU_G, INV_TAU_A) if n_states > N else (0.0, 0.0)))
+        F_sum += F * DT_IMU
+    np.testing.assert_allclose(S, F_sum, rtol=1e-14, atol=0)
+    Phi = np.empty((n_states, n_states))
+    kf.transition_from_sum(S, Phi)
+    reference = np.empty((n_states, n_states))
+    kf.discretize(S, 1.0, reference)  # I + S + S^2 / 2
+    assert np.abs(Phi - reference).max() <= 1e-15 * max(1.0, np.abs(reference).max())
+    # the trailing (bias) rows stay diagonal: propagate's short path holds
+    assert not (Phi[9:] - np.diag(np.diag(Phi))[9:]).any()
+
+
+def test_the_summed_transition_is_closer_to_the_exponential_than_the_product_of_steps():
+    """For a constant F over the 0.5 s interval, I + S + S^2/2 (S = F T) leaves the third-order
+    remainder of expm(F T), within (x^3/6) e^x (x = |F T|, scaled), while the product of the five
+    IMU steps (I + F dt)^5 is 0.1 (F T)^2 short of the exponential."""
+    F = F_hale()
+    S = F * T_UPDATE
+    Phi = np.empty((N, N))
+    kf.transition_from_sum(S, Phi)
+    E = expm(S)
+    x = scaled_norm(S)
+    assert scaled_norm(Phi - E) <= x**3 / 6 * math.exp(x)
+    product = np.linalg.matrix_power(np.eye(N) + F * DT_IMU, 5)
+    assert scaled_norm(product - E) > 5 * scaled_norm(Phi - E)
+    np.testing.assert_allclose(scaled_norm(product - E), 0.1 * scaled_norm(S @ S), rtol=0.05)
 
 
 # --- process noise ------------------------------------------------------------------------------
@@ -435,22 +444,14 @@ def test_the_gauss_markov_states_enter_like_the_constant_biases_and_decay_at_min
         assert not F[15:, :15].any() and not F[6:15, 15:].any()
 
 
-@settings(max_examples=50, deadline=None)
-@given(arrays(np.float64, (N21, N21), elements=st.floats(-1, 1)),
-       arrays(np.float64, int(kf.F_PATTERN_MARKOV.sum()), elements=st.floats(-1, 1)), st.floats(1e-3, 1.0))
-def test_accumulate_transition_with_gauss_markov_states_is_I_plus_F_dt_times_Phi(Phi0, values, dt):
-    check_accumulate(Phi0, values, dt, kf.F_PATTERN_MARKOV, terms=20)
-
-
 def test_propagate_with_decaying_bias_rows_is_Phi_P_Phi_transpose_plus_Qd():
     """Trailing diagonal rows (1 for the constant biases, exp(-T/tau) for the Gauss-Markov parts)
     take the short path; the result is still Phi P Phi^T + Qd, exactly symmetric, and with unit
     diagonals it is bit-identical to the identity-row case."""
     rng = np.random.default_rng(9)
-    F = F21_of(STATES[1])
-    Phi = np.eye(N21)
-    for _ in range(5):
-        kf.accumulate_transition(Phi, F, DT_IMU)
+    S = structured_sum([STATES[1]] * 5, n=N21)
+    Phi = np.empty((N21, N21))
+    kf.transition_from_sum(S, Phi)
     assert np.all(np.diag(Phi)[15:18] < 1.0) and not (Phi[15:] - np.diag(np.diag(Phi))[15:]).any()
     D21 = np.diag(np.concatenate([np.diag(D), np.diag(D)[9:15]]))
     P0 = D21 @ random_spd(rng, N21, 3) @ D21
@@ -671,7 +672,7 @@ def nees_experiment(K=40, N_RUNS=100, seed=20220503):
     F = np.empty((N, N))
     pos = np.array([40 * DEG, 120 * DEG, 15000.0])
     for k in range(K):
-        Phi = np.eye(N)
+        S = np.zeros((N, N))
         for i in range(5):
             t = (5 * k + i) * DT_IMU
             psi = psi0 + psi_dot * t
@@ -681,10 +682,10 @@ def nees_experiment(K=40, N_RUNS=100, seed=20220503):
             if i == 0:
                 C_epoch = C_b_n
             kf.F_matrix(pos, v, a_n + np.array([0.0, 0.0, g]), C_b_n, F)
-            kf.accumulate_transition(Phi, F, DT_IMU)
+            kf.add_F_dt(S, F, DT_IMU)
             R_M, R_N = earth.radii(pos[0])
             pos = pos + DT_IMU * np.array([v[1] / (R_M + pos[2]), v[0] / ((R_N + pos[2]) * math.cos(pos[0])), v[2]])
-        Phis[k] = Phi
+        kf.transition_from_sum(S, Phis[k])
         kf.process_noise(C_epoch, Q_GYRO, Q_ACCEL, T_UPDATE, Qds[k])
         Gs[k] = G_eq41(C_epoch)
     q_sqrt = np.sqrt(np.array([Q_GYRO] * 3 + [Q_ACCEL] * 3) * T_UPDATE)

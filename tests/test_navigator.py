@@ -85,3 +85,37 @@ def test_navigator_config_names_bad_fields():
         NavigatorConfig.from_dict({"update_interval_s": -1})
     with pytest.raises(ConfigError, match="initial_error.altitude_m"):
         NavigatorConfig.from_dict({"initial_error": {"altitude_m": -5}})
+
+
+@pytest.mark.parametrize("n_stars", [1, 2, 5, 20])
+def test_the_decorrelated_star_update_is_the_batch_update(n_stars):
+    """The scalar updates after M's pivoted LDL^T equal the batch Kalman update in information
+    form, P+^-1 = P^-1 + H^T R^+ H with H = M C_n^b [d psi / d x] and R = sigma^2 M restricted to
+    M's range (its pseudo-inverse: one star leaves the rotation about it unobserved)."""
+    rng = np.random.default_rng(7 + n_stars)
+    Phi = np.array([2.0, -1.0, 3.0]) * ARCSEC
+    u_r, v, C_i_b_ins, C_n_b_ins, lat = _geometry(Phi, np.array([1.0, -2.0]) * ARCSEC, rng, n=n_stars)
+    M, Y = np.empty((3, 3)), np.empty(3)
+    star_information(u_r, v, n_stars, C_i_b_ins, M, Y)
+    A = rng.standard_normal((N_STATES, N_STATES))
+    P0 = A @ A.T * 1e-10 + np.diag([1e-2] * 3 + [(20 * ARCSEC) ** 2] * 3 + [(5 * ARCSEC) ** 2] * 3 + [1e-14] * 6)
+    x = np.zeros(N_STATES)
+    P = P0.copy()
+    sigma2 = (2.0 * ARCSEC) ** 2
+    used, nis = star_update(x, P, M, Y, C_n_b_ins, lat, sigma2, np.empty(N_STATES), np.empty(2 * N_STATES),
+                            np.empty((3, 3)))
+    # the batch update: Y = M C_n^b psi + w, psi = theta_map dpos - Phi, cov(w) = sigma^2 M
+    G = np.zeros((3, N_STATES))
+    G[:, IDX_ATT:IDX_ATT + 3] = -np.eye(3)
+    G[:, IDX_POS] = [-1.0, 0.0, 0.0]
+    G[:, IDX_POS + 1] = [0.0, np.cos(lat), np.sin(lat)]
+    H = M @ C_n_b_ins @ G
+    Rp = np.linalg.pinv(sigma2 * M, rcond=1e-9)  # R^+, on M's range
+    info = np.linalg.inv(P0) + H.T @ Rp @ H
+    P_batch = np.linalg.inv(info)
+    x_batch = P_batch @ (H.T @ Rp @ Y)
+    assert used == np.linalg.matrix_rank(M, tol=1e-6) == (2 if n_stars == 1 else 3)
+    np.testing.assert_allclose(x, x_batch, rtol=1e-6, atol=1e-6 * np.abs(x_batch).max())
+    np.testing.assert_allclose(P, P_batch, rtol=1e-5, atol=1e-9 * np.abs(P_batch).max())
+    assert np.isfinite(nis)
+

@@ -89,6 +89,7 @@ class FlightBatch:
         self.n = int(n)
         self.rows = np.zeros(self.n, FLIGHT_DTYPE)
         self._work = np.zeros(self.n, WORK_DTYPE)
+        self._work["cache_n"] = -1  # the sensors' candidate caches start empty
         self.seeds = [None] * self.n
         self.ephemerides: list[Ephemeris | None] = [None] * self.n
         self._eph_first = np.zeros(self.n, dtype=np.int64)  # sample index of each window's first entry
@@ -107,6 +108,7 @@ class FlightBatch:
             raise ValueError("this batch flies under the real sky: start() needs the flight's ephemeris")
         self.rows[i:i + 1] = np.zeros(1, FLIGHT_DTYPE)
         self._work[i:i + 1] = np.zeros(1, WORK_DTYPE)
+        self._work[i]["cache_n"] = -1
         row = self.rows[i]
         seed = int(seed)
         self.seeds[i] = seed
@@ -156,7 +158,6 @@ class FlightBatch:
         n_x = self.imu_model.n_states
         row["n_x"] = n_x
         row["P"][:n_x * n_x] = np.diag(np.concatenate([sig**2, self.imu_model.p0_biases()])).ravel()
-        row["Phi_acc"][:n_x * n_x] = np.eye(n_x).ravel()
 
     # --- the ephemeris window -------------------------------------------------------------------
 

@@ -27,14 +27,14 @@ from ..earth import OMEGA_IE, normal_gravity, radii
 from ..nav.cns import correct_refraction_kernel
 from ..nav.kalman import (FM_DECAY_A, FM_DECAY_G, FM_INV_TAU_A, FM_INV_TAU_G, FM_Q_ACCEL, FM_Q_GYRO, F_matrix,
                           IDX_ACCEL, IDX_ACCEL_GM, IDX_ATT, IDX_GYRO, IDX_GYRO_GM, IDX_POS, IDX_VEL, N_STATES,
-                          accumulate_transition, bias_process_noise, cholesky_lower, process_noise, propagate,
-                          unmodelled_process_noise)
+                          add_F_dt, bias_process_noise, cholesky_lower, process_noise, propagate,
+                          transition_from_sum, unmodelled_process_noise)
 from ..nav.navigator import altimeter_update, star_information, star_update
 from ..rotation import C_e_n_kernel, C_i_e_kernel, euler_from_C_n_b_kernel, rotvec_to_dcm_kernel
 from ..sim.autopilot import G_PITCH_RATE, G_ROLL_RATE, autopilot
 from ..sim.imu import imu_measure
 from ..sim.sensor_sky import SK_EXCLUDED, SK_IN_MOON, SK_IN_SUN, SK_LOW, SK_MAG, sensor_sky_kernel
-from ..sim.star_sensor import observe_kernel, perturb_direction_kernel
+from ..sim.star_sensor import CandidateCache, observe_kernel, perturb_direction_kernel
 from ..sim.trajectory import S_POS, S_T, S_VEL, segment_index, truth_C_b_n, truth_imu_step
 from ..sky.ephemeris import aircraft_position_i, moon_direction_from, sun_moon_at
 from ..strapdown import matmul3, shift_history, sins_step
@@ -68,18 +68,27 @@ def _is_positive_definite(P, L):
 
 @njit(cache=True)
 def _quadratic_inverse(P, start, m, e):
-    """e^T (P[start:start+m, start:start+m])^-1 e (m = 2 or 3); NaN when that block of P is
-    singular (a state the filter is told is known exactly, e.g. an ideal IMU)."""
-    S = np.empty((m, m))
-    for i in range(m):
-        for j in range(m):
-            S[i, j] = P[start + i, start + j]
-    scale = 0.0
-    for i in range(m):
-        scale = max(scale, S[i, i])
-    if not scale > 0.0 or abs(np.linalg.det(S)) <= 1e-12 * scale**m:
+    """e^T (P[start:start+m, start:start+m])^-1 e for m = 2 or 3, by the block's adjugate (no
+    allocation); NaN when the block is singular (a state the filter is told is known exactly,
+    e.g. an ideal IMU): |det| <= 1e-12 max(diag)^m."""
+    k = start
+    a, b, d = P[k, k], P[k, k + 1], P[k + 1, k + 1]
+    if m == 2:
+        scale = max(a, d)
+        det = a * d - b * b
+        if not scale > 0.0 or abs(det) <= 1e-12 * scale * scale:
+            return np.nan
+        return (d * e[0] * e[0] - 2.0 * b * e[0] * e[1] + a * e[1] * e[1]) / det
+    c, f, g = P[k, k + 2], P[k + 1, k + 2], P[k + 2, k + 2]
+    scale = max(a, max(d, g))
+    # the adjugate of [[a, b, c], [b, d, f], [c, f, g]]
+    A00, A01, A02 = d * g - f * f, c * f - b * g, b * f - c * d
+    A11, A12, A22 = a * g - c * c, b * c - a * f, a * d - b * b
+    det = a * A00 + b * A01 + c * A02
+    if not scale > 0.0 or abs(det) <= 1e-12 * scale * scale * scale:
         return np.nan
-    return float(e @ np.linalg.solve(S, e))
+    x, y, z = e[0], e[1], e[2]
+    return (A00 * x * x + A11 * y * y + A22 * z * z + 2.0 * (A01 * x * y + A02 * x * z + A12 * y * z)) / det
 
 
 # --- every IMU step -------------------------------------------------------------------------------
@@ -111,8 +120,7 @@ def truth_and_imu(f, w, c, rng_imu):
 @njit(cache=True)
 def ins_and_transition(f, w, c):
     """The INS compensates its bias estimates (the Gauss-Markov parts decaying), mechanises one
-    step, and F accumulates into the transition matrix. True when the step ends an update
-    interval."""
+    step, and F dt adds to the interval's sum. True when the step ends an update interval."""
     dth, dv = w.dth, w.dv
     bias_hat, fm = f.bias_hat, f.fm
     for a in range(3):
@@ -124,7 +132,7 @@ def ins_and_transition(f, w, c):
     n = f.n_x
     F = square(w.F, n)
     F_matrix(f.pos_ins, f.vel_ins, w.f_n, f.C_ins, F, False, True, fm[FM_INV_TAU_G], fm[FM_INV_TAU_A])
-    accumulate_transition(square(f.Phi_acc, n), F, c.dt)
+    add_F_dt(square(f.F_sum, n), F, c.dt)
     f.sub_step += 1
     if f.sub_step < c.update_every:
         return False
@@ -137,9 +145,10 @@ def ins_and_transition(f, w, c):
 
 @njit(cache=True)
 def propagate_covariance(f, w, c):
-    """P <- Phi P Phi^T + Qd over the update interval: the white noises, the biases' process
-    noise, the unmodelled IMU errors of the interval (its increments), the vertical disturbance;
-    then Phi starts again from the identity."""
+    """P <- Phi P Phi^T + Qd over the update interval, Phi = I + S + S^2/2 from the interval's sum
+    S of F dt (:func:`hale_env.nav.kalman.transition_from_sum`); Qd the white noises, the biases'
+    process noise, the unmodelled IMU errors of the interval (its increments), the vertical
+    disturbance; then S starts again from zero."""
     n = f.n_x
     Qd = square(w.Qd, n)
     fm, sums, pos_ins = f.fm, f.imu_sums, f.pos_ins
@@ -153,11 +162,12 @@ def propagate_covariance(f, w, c):
     unmodelled_process_noise(Qd, fm, sums[0:3], dv_off)
     for r in range(6):
         sums[r] = 0.0
-    Phi_acc = square(f.Phi_acc, n)
-    propagate(square(f.P, n), Phi_acc, Qd, square(w.work, n))
+    F_sum, Phi = square(f.F_sum, n), square(w.Phi, n)
+    transition_from_sum(F_sum, Phi)
+    propagate(square(f.P, n), Phi, Qd, square(w.work, n))
     for r in range(n):
         for k in range(n):
-            Phi_acc[r, k] = 1.0 if r == k else 0.0
+            F_sum[r, k] = 0.0
 
 
 @njit(cache=True)
@@ -224,8 +234,9 @@ def star_epoch(f, w, c, rng_star):
         u_a, u_r, v_meas, v_corr, v_true = w.u_a, w.u_r, w.v_meas, w.v_corr, w.v_true
         star_idx, sensor_id = w.star_idx, w.sensor_id
         A_t, B_t = refraction_coefficients_kernel(truth[S_POS + 2], c.true_alpha_A, c.true_model)
+        cache = CandidateCache(w.cache_idx, w.cache_n, w.cache_b, w.cache_r, w.cache_mag)
         n_star = observe_kernel(c.index, C_i_s, c.tan_half_fov, mags, effective, zeta_i, A_t, B_t,
-                                w.cand, star_idx, sensor_id, u_a)
+                                cache, star_idx, sensor_id, u_a)
         n_star = min(n_star, MAX_STARS)
         for l in range(n_star):
             for r in range(3):

@@ -1,7 +1,7 @@
 """One flight state: everything mutable about a flight in one row of a numpy structured array.
 
 ``FLIGHT_DTYPE`` holds, per flight, the truth and its history, the INS and its history and bias
-compensation, the filter (x, P, the transition matrix being accumulated, the sub-step counter),
+compensation, the filter (x, P, the interval's sum of F dt, the sub-step counter),
 the IMU's drawn errors and wandering biases, the filter's model of the IMU, the Earth rotation
 angle at t0, the window of the ephemeris the flight is in, and the command of the interval
 (sensors on, magnitude caps, the autopilot's guidance). N flights are N rows: the loop
@@ -44,8 +44,9 @@ FLIGHT_DTYPE = np.dtype([
     # Gauss-Markov parts), the update interval's measured increments
     ("C_ins", f8, (3, 3)), ("vel_ins", f8, (3,)), ("pos_ins", f8, (3,)), ("hist_ins", f8, (HIST_SIZE,)),
     ("bias_hat", f8, (12,)), ("imu_sums", f8, (6,)),
-    # the filter: n_x states (15 or 21); P and Phi_acc are n_x x n_x in the first n_x^2 entries
-    ("n_x", i8), ("x", f8, (N_X_MAX,)), ("P", f8, (N_X_MAX * N_X_MAX,)), ("Phi_acc", f8, (N_X_MAX * N_X_MAX,)),
+    # the filter: n_x states (15 or 21); P and F_sum (the update interval's sum of F dt) are
+    # n_x x n_x in the first n_x^2 entries
+    ("n_x", i8), ("x", f8, (N_X_MAX,)), ("P", f8, (N_X_MAX * N_X_MAX,)), ("F_sum", f8, (N_X_MAX * N_X_MAX,)),
     ("sub_step", i8),
     # the IMU: drawn errors, wandering biases; the filter's model of it
     ("imu_p", f8, (IMU_P_SIZE,)), ("imu_s", f8, (IMU_S_SIZE,)), ("fm", f8, (FM_SIZE,)),
@@ -60,7 +61,8 @@ WORK_DTYPE = np.dtype([
     # one IMU step
     ("dth", f8, (3,)), ("dv", f8, (3,)), ("f_n", f8, (3,)), ("sw", f8, (WORK_ROWS, 3)), ("tw", f8, (TRUTH_WORK_ROWS, 3)),
     # the filter's kernels (flat n_x x n_x)
-    ("F", f8, (N_X_MAX * N_X_MAX,)), ("Qd", f8, (N_X_MAX * N_X_MAX,)), ("work", f8, (N_X_MAX * N_X_MAX,)),
+    ("F", f8, (N_X_MAX * N_X_MAX,)), ("Phi", f8, (N_X_MAX * N_X_MAX,)), ("Qd", f8, (N_X_MAX * N_X_MAX,)),
+    ("work", f8, (N_X_MAX * N_X_MAX,)),
     ("L", f8, (N_X_MAX * N_X_MAX,)), ("hvec", f8, (N_X_MAX,)), ("kwork", f8, (2 * N_X_MAX,)),
     ("theta_map", f8, (3, 3)), ("dv_off", f8, (3,)),
     # frames of the update epoch
@@ -70,8 +72,11 @@ WORK_DTYPE = np.dtype([
     # the sky the sensors face
     ("sun_i", f8, (3,)), ("moon_r", f8, (3,)), ("moon_dir", f8, (3,)), ("r_air", f8, (3,)),
     ("sky", f8, (3, SK_SIZE)), ("effective", b1, (3,)), ("mags", f8, (3,)),
-    # the stars of the epoch
-    ("cand", i8, (MAX_CANDIDATES,)), ("star_idx", i8, (MAX_STARS,)), ("sensor_id", i8, (MAX_STARS,)),
+    # the stars of the epoch, and each sensor's cached catalogue cone (sim.star_sensor.CandidateCache:
+    # any state of it gives the same stars, so it is scratch)
+    ("cache_idx", i8, (3, MAX_CANDIDATES)), ("cache_n", i8, (3,)), ("cache_b", f8, (3, 3)), ("cache_r", f8, (3,)),
+    ("cache_mag", f8, (3,)),
+    ("star_idx", i8, (MAX_STARS,)), ("sensor_id", i8, (MAX_STARS,)),
     ("u_a", f8, (MAX_STARS, 3)), ("u_r", f8, (MAX_STARS, 3)), ("v_meas", f8, (MAX_STARS, 3)),
     ("v_corr", f8, (MAX_STARS, 3)), ("v_true", f8, (3,)), ("M", f8, (3, 3)), ("Y", f8, (3,)),
     # feedback and record

@@ -135,25 +135,33 @@ def correct_refraction_kernel(v_a, zeta_b, A, B, v_r_hat):
     """Real directions from apparent ones about the zenith zeta_b (A13), written into v_r_hat.
 
     z_a = angle(v_a, zeta_b); rho = A tan z_a + B tan^3 z_a (eqs. 2-6); v_r_hat is v_a turned by
-    rho away from zeta_b in the plane (v_a, zeta_b), so z_r = z_a + rho (eq. 9).
+    rho away from zeta_b in the plane (v_a, zeta_b), so z_r = z_a + rho (eq. 9). tan z_a is
+    |v_a x zeta| / (v_a . zeta), and cos rho, sin rho come from their series (rho < 1e-2 rad; the
+    first omitted terms are below 1e-16 rho): no trigonometric call above the horizon.
     """
-    n_ = np.empty(3)
-    e = np.empty(3)
     for l in range(v_a.shape[0]):
-        va = v_a[l]
-        _cross(va, zeta_b, n_)
-        sin_z = _norm(n_)
-        z_a = math.atan2(sin_z, _dot(va, zeta_b))
+        v0, v1, v2 = v_a[l, 0], v_a[l, 1], v_a[l, 2]
+        z0, z1, z2 = zeta_b[0], zeta_b[1], zeta_b[2]
+        n0, n1, n2 = v1 * z2 - v2 * z1, v2 * z0 - v0 * z2, v0 * z1 - v1 * z0
+        sin_z = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+        cos_z = v0 * z0 + v1 * z1 + v2 * z2
         if sin_z == 0.0:  # a star exactly at the zenith is not refracted
-            for r in range(3):
-                v_r_hat[l, r] = va[r]
+            v_r_hat[l, 0], v_r_hat[l, 1], v_r_hat[l, 2] = v0, v1, v2
             continue
-        rho = refraction_kernel(z_a, A, B)
-        # e: the unit tangent at v_a toward the zenith, (v_a x zeta) x v_a / sin z_a
-        _cross(n_, va, e)
-        c, s = math.cos(rho), math.sin(rho) / sin_z
-        for r in range(3):
-            v_r_hat[l, r] = c * va[r] - s * e[r]
+        if cos_z > 0.0:
+            t = sin_z / cos_z
+            rho = t * (A + B * t * t)
+            r2 = rho * rho
+            c = 1.0 - r2 / 2.0 + r2 * r2 / 24.0
+            s = rho * (1.0 - r2 / 6.0 + r2 * r2 / 120.0) / sin_z
+        else:  # at or below the horizon: the law does not apply; the closed form as written
+            rho = refraction_kernel(math.atan2(sin_z, cos_z), A, B)
+            c, s = math.cos(rho), math.sin(rho) / sin_z
+        # e: (v_a x zeta) x v_a, the tangent at v_a toward the zenith times sin z_a
+        e0, e1, e2 = n1 * v2 - n2 * v1, n2 * v0 - n0 * v2, n0 * v1 - n1 * v0
+        v_r_hat[l, 0] = c * v0 - s * e0
+        v_r_hat[l, 1] = c * v1 - s * e1
+        v_r_hat[l, 2] = c * v2 - s * e2
 
 
 @njit(cache=True)

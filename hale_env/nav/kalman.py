@@ -27,8 +27,9 @@ feedback adds their estimates to the INS's compensation.
 What is here (all ``numba.njit(cache=True)``, allocation-free, writing into ``*_out``/work arrays)
 --------------------------------------------------------------------------------------------------
 * :func:`F_matrix` the system matrix of eq. 40: F_N of SPEC 2.5 and F_S of eq. 43.
-* :func:`discretize` Phi = I + F T + F^2 T^2 / 2, and :func:`accumulate_transition`,
-  Phi <- (I + F dt) Phi at the IMU rate (exploits the fixed sparsity :data:`F_PATTERN` of F).
+* :func:`discretize` Phi = I + F T + F^2 T^2 / 2 for any F; the flight sums F dt over the IMU
+  steps of an update interval (:func:`add_F_dt`) and makes the same series from the sum with
+  the sparsity of F (:func:`transition_from_sum`).
 * :func:`process_noise` Qd = G Q_c G^T T with G of eq. 41, and :func:`process_noise_trapezoid`
   Qd = (Qd_rect + Phi Qd_rect Phi^T) / 2 (second order in F T instead of first).
 * :func:`propagate` P <- Phi P Phi^T + Qd, exactly symmetric, using the block structure
@@ -62,9 +63,9 @@ above) and is tested against a central-difference linearisation of those equatio
 
 Discretisation and updates
 --------------------------
-The filter runs as SPEC 2.5 and A17 say: F at the IMU rate (0.1 s) accumulated into Phi, or F at
-the update epoch discretised over 0.5 s; P propagated and the measurements applied every 0.5 s;
-x reset to zero after the feedback (the caller's job). The Joseph form keeps P symmetric positive
+The filter runs as SPEC 2.5 and A17 say: F at the IMU rate (0.1 s), summed over the update
+interval and discretised over it (Phi = I + S + S^2/2, S = sum F dt); P propagated and the
+measurements applied every 0.5 s; x reset to zero after the feedback (the caller's job). The Joseph form keeps P symmetric positive
 semi-definite for any gain; the scalar update is O(n^2). A vector measurement with a full
 (correlated) R is whitened by the Cholesky factor of R (R = L L^T: z' = L^-1 z, H' = L^-1 H,
 R' = I) and applied as m scalar updates, which equals the batch update exactly for a linear
@@ -295,61 +296,44 @@ def discretize(F, T, Phi_out):
 
 
 @njit(cache=True)
-def accumulate_transition(Phi_acc, F, dt):
-    """Phi_acc <- (I + F dt) Phi_acc, in place: one IMU step of the transition matrix.
+def add_F_dt(S, F, dt):
+    """S += F dt over the rows F_matrix may fill (0-8, and the Gauss-Markov diagonal): the sum of
+    F over the IMU steps of an update interval, from which :func:`transition_from_sum` makes the
+    interval's transition matrix."""
+    n = S.shape[0]
+    for i in range(9):
+        for j in range(n):
+            S[i, j] += F[i, j] * dt
+    for i in range(N_STATES, n):
+        S[i, i] += F[i, i] * dt
 
-    Reads only the entries of F in :data:`F_PATTERN` (the structure F_matrix produces: rows 9-14
-    zero, the F_N and F_S pattern of eq. 40), 60 multiply-adds per column instead of 225; Phi_acc
-    may be any matrix. With 21 states, also the Gauss-Markov columns 15-20 of the velocity and
-    attitude rows and the diagonal decay of rows 15-20 (:data:`F_PATTERN_MARKOV`). Start from the
-    identity at each update epoch.
-    """
-    markov = Phi_acc.shape[0] > N_STATES
-    for j in range(Phi_acc.shape[1]):
-        v0, v1, v2 = Phi_acc[0, j], Phi_acc[1, j], Phi_acc[2, j]
-        a0, a1, a2 = Phi_acc[3, j], Phi_acc[4, j], Phi_acc[5, j]
-        p0, p2 = Phi_acc[6, j], Phi_acc[8, j]  # dlon (row 7) drives nothing
-        e0, e1, e2 = Phi_acc[9, j], Phi_acc[10, j], Phi_acc[11, j]
-        b0, b1, b2 = Phi_acc[12, j], Phi_acc[13, j], Phi_acc[14, j]
-        d0 = (F[0, 0] * v0 + F[0, 1] * v1 + F[0, 2] * v2 + F[0, 4] * a1 + F[0, 5] * a2
-              + F[0, 6] * p0 + F[0, 8] * p2 + F[0, 12] * b0 + F[0, 13] * b1 + F[0, 14] * b2)
-        d1 = (F[1, 0] * v0 + F[1, 1] * v1 + F[1, 2] * v2 + F[1, 3] * a0 + F[1, 5] * a2
-              + F[1, 6] * p0 + F[1, 8] * p2 + F[1, 12] * b0 + F[1, 13] * b1 + F[1, 14] * b2)
-        d2 = (F[2, 0] * v0 + F[2, 1] * v1 + F[2, 3] * a0 + F[2, 4] * a1
-              + F[2, 6] * p0 + F[2, 8] * p2 + F[2, 12] * b0 + F[2, 13] * b1 + F[2, 14] * b2)
-        d3 = (F[3, 1] * v1 + F[3, 4] * a1 + F[3, 5] * a2 + F[3, 6] * p0 + F[3, 8] * p2
-              + F[3, 9] * e0 + F[3, 10] * e1 + F[3, 11] * e2)
-        d4 = (F[4, 0] * v0 + F[4, 3] * a0 + F[4, 5] * a2 + F[4, 6] * p0 + F[4, 8] * p2
-              + F[4, 9] * e0 + F[4, 10] * e1 + F[4, 11] * e2)
-        d5 = (F[5, 0] * v0 + F[5, 3] * a0 + F[5, 4] * a1 + F[5, 6] * p0 + F[5, 8] * p2
-              + F[5, 9] * e0 + F[5, 10] * e1 + F[5, 11] * e2)
-        d6 = F[6, 1] * v1 + F[6, 6] * p0 + F[6, 8] * p2
-        d7 = F[7, 0] * v0 + F[7, 6] * p0 + F[7, 8] * p2
-        d8 = F[8, 2] * v2
-        if markov:
-            g0, g1, g2 = Phi_acc[15, j], Phi_acc[16, j], Phi_acc[17, j]
-            c0, c1, c2 = Phi_acc[18, j], Phi_acc[19, j], Phi_acc[20, j]
-            d0 += F[0, 18] * c0 + F[0, 19] * c1 + F[0, 20] * c2
-            d1 += F[1, 18] * c0 + F[1, 19] * c1 + F[1, 20] * c2
-            d2 += F[2, 18] * c0 + F[2, 19] * c1 + F[2, 20] * c2
-            d3 += F[3, 15] * g0 + F[3, 16] * g1 + F[3, 17] * g2
-            d4 += F[4, 15] * g0 + F[4, 16] * g1 + F[4, 17] * g2
-            d5 += F[5, 15] * g0 + F[5, 16] * g1 + F[5, 17] * g2
-            Phi_acc[15, j] = g0 + dt * F[15, 15] * g0
-            Phi_acc[16, j] = g1 + dt * F[16, 16] * g1
-            Phi_acc[17, j] = g2 + dt * F[17, 17] * g2
-            Phi_acc[18, j] = c0 + dt * F[18, 18] * c0
-            Phi_acc[19, j] = c1 + dt * F[19, 19] * c1
-            Phi_acc[20, j] = c2 + dt * F[20, 20] * c2
-        Phi_acc[0, j] = v0 + dt * d0
-        Phi_acc[1, j] = v1 + dt * d1
-        Phi_acc[2, j] = v2 + dt * d2
-        Phi_acc[3, j] = a0 + dt * d3
-        Phi_acc[4, j] = a1 + dt * d4
-        Phi_acc[5, j] = a2 + dt * d5
-        Phi_acc[6, j] = p0 + dt * d6
-        Phi_acc[7, j] += dt * d7
-        Phi_acc[8, j] = p2 + dt * d8
+
+@njit(cache=True)
+def transition_from_sum(S, Phi):
+    """Phi = I + S + S^2 / 2 for S = sum_k F_k dt over an update interval (the second-order
+    series of the transition matrix, SPEC A17's "F discretised over the interval", with F
+    averaged over the interval's IMU steps).
+
+    S has the structure F_matrix gives: rows 9-14 zero (constant biases) and the Gauss-Markov
+    rows 15-20 diagonal, so S^2 needs only rows 0-8 of S times S (a few hundred multiply-adds),
+    and Phi's trailing rows are diagonal, as :func:`propagate` exploits. Against the exponential
+    it is exact to second order for a constant F; (I + F dt)^5, the product of the IMU steps,
+    is 0.1 (F T)^2 short of it."""
+    n = S.shape[0]
+    for i in range(n):
+        for j in range(n):
+            Phi[i, j] = S[i, j]
+        Phi[i, i] += 1.0
+    for i in range(9):
+        for k in range(9):
+            a = 0.5 * S[i, k]
+            if a != 0.0:
+                for j in range(n):
+                    Phi[i, j] += a * S[k, j]
+        for k in range(N_STATES, n):
+            Phi[i, k] += 0.5 * S[i, k] * S[k, k]
+    for g in range(N_STATES, n):
+        Phi[g, g] += 0.5 * S[g, g] * S[g, g]
 
 
 # --- process noise (eqs. 39, 41, 42; A17) --------------------------------------------------------
@@ -672,6 +656,6 @@ __all__ = [
     "N_STATES", "N_STATES_MARKOV", "IDX_GYRO_GM", "IDX_ACCEL_GM", "F_PATTERN_MARKOV", "InertialErrorModel",
     "bias_process_noise", "unmodelled_process_noise", "FM_SIZE", "IDX_VEL", "IDX_ATT", "IDX_POS", "IDX_GYRO", "IDX_ACCEL", "IDX_LAT", "IDX_LON", "IDX_H",
     "SL_VEL", "SL_ATT", "SL_POS", "SL_GYRO", "SL_ACCEL", "STATE_NAMES", "F_PATTERN",
-    "F_matrix", "discretize", "accumulate_transition", "process_noise", "process_noise_trapezoid",
+    "F_matrix", "discretize", "add_F_dt", "transition_from_sum", "process_noise", "process_noise_trapezoid",
     "propagate", "cholesky_lower", "joseph_update_scalar", "joseph_update", "scalar_work", "update_work",
 ]

@@ -25,11 +25,11 @@ theta = [-dlat, dlon cos lat, dlon sin lat], the INS's prediction of a star dire
 v_hat = C_n^b (I - [psi x]) u_n with psi = theta - Phi, i.e. ``v_hat = v + [v x] C_n^b psi``.
 For each star, ``y_l = v_hat_l x v_meas_l = (I - v v^T) C_n^b psi + noise``; summed over the stars,
 ``Y = M C_n^b psi + w`` with ``M = sum (I - v_l v_l^T)`` and ``cov(w) = sigma^2 M`` (this is the
-linearised Wahba problem about the INS attitude, so its solution is the stars' attitude). The
-eigenvectors q_k of M decorrelate it into scalar measurements ``q_k^T Y / lambda_k`` of
-``q_k^T C_n^b psi`` with variance ``sigma^2 / lambda_k``; an eigenvalue of zero (one star: no
-information about the rotation about it) is simply not used, so one star still helps and no
-star changes nothing. The altimeter gives ``dh = h_INS - h_alt`` (eq. 36) with sigma_h.
+linearised Wahba problem about the INS attitude, so its solution is the stars' attitude). M's
+pivoted LDL^T factorisation decorrelates it into scalar measurements (:func:`star_update`), as
+its eigenvectors would at several times the cost; a pivot of zero (one star: no information
+about the rotation about it) is simply not used, so one star still helps and no star changes
+nothing. The altimeter gives ``dh = h_INS - h_alt`` (eq. 36) with sigma_h.
 In the uncorrected mode the same model is used, so the refraction (about 65" at 70 deg from the
 zenith) enters as an unmodelled, slowly varying bias: that is the traditional method's error.
 """
@@ -51,7 +51,7 @@ from .kalman import IDX_ATT, IDX_POS, joseph_update_scalar
 MODES = ("corrected", "uncorrected", "ins_only")
 MODE_CODE = {name: k for k, name in enumerate(MODES)}
 
-# An eigenvalue of M below this (of a possible N per star) carries no usable information.
+# A pivot of M's decorrelation below this (of a possible N per star) carries no usable information.
 MIN_EIGENVALUE = 1e-6
 
 
@@ -119,21 +119,79 @@ def star_information(u_r, v_meas, n, C_i_b_ins, M, Y):
 
 
 @njit(cache=True)
+def decorrelate(M, L, d, order):
+    """M = P^T L D L^T P, the LDL^T factorisation of the symmetric positive semi-definite 3x3 M
+    with diagonal pivoting (P the permutation ``order``: step k eliminates index order[k], the
+    largest remaining diagonal). L (3x3, unit lower triangular in the pivoted order) and d (3,)
+    are written; the factorisation stops where the largest remaining pivot is below
+    MIN_EIGENVALUE (M's null space: one star gives two measurements), whose d are 0. Returns the
+    number of pivots kept."""
+    S = np.empty((3, 3))
+    for i in range(3):
+        order[i] = i
+        d[i] = 0.0
+        for j in range(3):
+            S[i, j] = M[i, j]
+            L[i, j] = 1.0 if i == j else 0.0
+    kept = 0
+    for k in range(3):
+        # pivot: the largest remaining diagonal of the Schur complement
+        best = k
+        for i in range(k + 1, 3):
+            if S[order[i], order[i]] > S[order[best], order[best]]:
+                best = i
+        order[k], order[best] = order[best], order[k]
+        for c in range(k):  # keep L's rows with their indices
+            L[k, c], L[best, c] = L[best, c], L[k, c]
+        p = order[k]
+        piv = S[p, p]
+        if not piv >= MIN_EIGENVALUE:
+            break
+        d[k] = piv
+        kept += 1
+        for i in range(k + 1, 3):
+            L[i, k] = S[order[i], p] / piv
+        for i in range(k + 1, 3):
+            for j in range(k + 1, 3):
+                S[order[i], order[j]] -= L[i, k] * piv * L[j, k]
+    return kept
+
+
+@njit(cache=True)
 def star_update(x, P, M, Y, C_n_b_ins, lat, sigma2, h, work, theta_map):
     """Scalar Kalman updates from the decorrelated star measurements (see the module docstring).
 
+    Y = M C_n^b psi + w with cov(w) = sigma^2 M is decorrelated by M's pivoted LDL^T
+    (:func:`decorrelate`): with Y' = L^-1 P Y, component k is d_k (L^T P C_n^b psi)_k plus noise of
+    variance sigma^2 d_k, independent of the others, so z_k = Y'_k / d_k measures
+    a_k . psi, a_k = (P^T L[:, k])^T C_n^b, with variance sigma^2 / d_k. In exact arithmetic this is
+    the update of the eigen-decomposition of M (both apply M's information, and nothing in its
+    null space).
+
     Returns (number of scalar updates, sum of normalised innovations squared)."""
-    lam, Q = np.linalg.eigh(M)
+    Lm = np.empty((3, 3))
+    dv = np.empty(3)
+    order = np.empty(3, dtype=np.int64)
+    kept = decorrelate(M, Lm, dv, order)
     position_coupling(lat, theta_map)
-    used = 0
-    nis = 0.0
+    # Y' = L^-1 P Y by forward substitution
+    Yp = np.empty(3)
     for k in range(3):
-        if lam[k] < MIN_EIGENVALUE:
-            continue
+        acc = Y[order[k]]
+        for c in range(k):
+            acc -= Lm[k, c] * Yp[c]
+        Yp[k] = acc
+    # the columns of P^T L: q_k[order[i]] = L[i, k]
+    q = np.zeros((3, 3))
+    for k in range(3):
+        for i in range(3):
+            q[order[i], k] = Lm[i, k]
+    nis = 0.0
+    for k in range(kept):
         # a = q_k^T C_n^b (a row in n): the measured component of psi = theta - Phi
-        a0 = Q[0, k] * C_n_b_ins[0, 0] + Q[1, k] * C_n_b_ins[1, 0] + Q[2, k] * C_n_b_ins[2, 0]
-        a1 = Q[0, k] * C_n_b_ins[0, 1] + Q[1, k] * C_n_b_ins[1, 1] + Q[2, k] * C_n_b_ins[2, 1]
-        a2 = Q[0, k] * C_n_b_ins[0, 2] + Q[1, k] * C_n_b_ins[1, 2] + Q[2, k] * C_n_b_ins[2, 2]
+        a0 = q[0, k] * C_n_b_ins[0, 0] + q[1, k] * C_n_b_ins[1, 0] + q[2, k] * C_n_b_ins[2, 0]
+        a1 = q[0, k] * C_n_b_ins[0, 1] + q[1, k] * C_n_b_ins[1, 1] + q[2, k] * C_n_b_ins[2, 1]
+        a2 = q[0, k] * C_n_b_ins[0, 2] + q[1, k] * C_n_b_ins[1, 2] + q[2, k] * C_n_b_ins[2, 2]
         for j in range(h.shape[0]):
             h[j] = 0.0
         h[IDX_ATT] = -a0
@@ -141,11 +199,9 @@ def star_update(x, P, M, Y, C_n_b_ins, lat, sigma2, h, work, theta_map):
         h[IDX_ATT + 2] = -a2
         for c in range(3):
             h[IDX_POS + c] = a0 * theta_map[0, c] + a1 * theta_map[1, c] + a2 * theta_map[2, c]
-        z = (Q[0, k] * Y[0] + Q[1, k] * Y[1] + Q[2, k] * Y[2]) / lam[k]
-        innov, s = joseph_update_scalar(x, P, h, z, sigma2 / lam[k], work)
+        innov, s = joseph_update_scalar(x, P, h, Yp[k] / dv[k], sigma2 / dv[k], work)
         nis += innov * innov / s
-        used += 1
-    return used, nis
+    return kept, nis
 
 
 @njit(cache=True)
@@ -167,5 +223,5 @@ def star_sigma(nav: NavigatorConfig, sensor_noise_arcsec: float) -> float:
 
 __all__ = [
     "MODES", "MODE_CODE", "InitialErrorConfig", "NavigatorConfig", "position_coupling", "star_information",
-    "star_update", "altimeter_update", "star_sigma",
+    "star_update", "decorrelate", "altimeter_update", "star_sigma",
 ]

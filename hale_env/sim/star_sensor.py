@@ -20,13 +20,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal, Sequence
+from typing import Literal, NamedTuple, Sequence
 
 import numpy as np
 from numba import njit
 from pydantic import Field, field_validator
 
-from ..atmosphere import RefractionConfig, apparent_from_real_kernel, refraction_coefficients
+from ..atmosphere import RefractionConfig, refraction_coefficients
 from ..config import StrictModel
 from ..rotation import R1, R3
 from ..sky.catalog import (MAG_LIMIT_RANGE, StarCatalog, StarIndex, build_index, load_catalog, query_cone,
@@ -128,55 +128,153 @@ def _dot3(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
+# The catalogue candidates of each sensor are kept between epochs: one cone query with this much
+# more radius and this much fainter a cut serves every epoch whose cone lies inside it (the
+# field moves 15"/s in cruise with the Earth's rotation, 0.75 deg/s in a turn).
+CACHE_EXTRA_RAD = 0.5 * DEG
+CACHE_EXTRA_MAG = 0.3
+
+
+class CandidateCache(NamedTuple):
+    """Per sensor j: the stars (index rows, ascending) of the cone about boresight b[j] of radius
+    r[j] and no fainter than mag[j]; n[j] < 0 means empty. Any state of it gives the same
+    results: it is used only where its cone holds the one asked for."""
+
+    idx: np.ndarray  # (n_sensors, capacity) int64
+    n: np.ndarray  # (n_sensors,) int64
+    b: np.ndarray  # (n_sensors, 3)
+    r: np.ndarray  # (n_sensors,)
+    mag: np.ndarray  # (n_sensors,)
+
+
+def candidate_cache(n_sensors: int = N_SENSORS, capacity: int = 4096) -> CandidateCache:
+    return CandidateCache(np.zeros((n_sensors, capacity), dtype=np.int64), np.full(n_sensors, -1, dtype=np.int64),
+                          np.zeros((n_sensors, 3)), np.zeros(n_sensors), np.zeros(n_sensors))
+
+
 @njit(cache=True)
-def observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, candidates,
+def _candidates(index, j, b, radius, mag_limit, c_idx, c_n, c_b, c_r, c_mag):
+    """Make sensor j's cached cone hold the cone about b of ``radius`` and ``mag_limit``
+    (refilling it, larger, when it does not); returns the number of cached stars."""
+    if c_n[j] >= 0 and mag_limit <= c_mag[j] and radius <= c_r[j]:
+        dot = b[0] * c_b[j, 0] + b[1] * c_b[j, 1] + b[2] * c_b[j, 2]
+        if dot >= math.cos(c_r[j] - radius):
+            return c_n[j]
+    cap = c_idx.shape[1]
+    r = radius + CACHE_EXTRA_RAD
+    m = mag_limit + CACHE_EXTRA_MAG
+    count = query_cone(index, b, math.cos(r), m, c_idx[j])
+    if count > cap:  # too many for the larger cone: hold exactly this one
+        r, m = radius, mag_limit
+        count = min(query_cone(index, b, math.cos(r), m, c_idx[j]), cap)
+    c_idx[j, :count].sort()
+    c_n[j] = count
+    c_b[j, 0], c_b[j, 1], c_b[j, 2] = b[0], b[1], b[2]
+    c_r[j] = r
+    c_mag[j] = m
+    return count
+
+
+@njit(cache=True)
+def apparent_offset(t_r, A, B):
+    """delta = z_r - z_a, the refraction of a star at real zenith distance z_r (t_r = tan z_r):
+    the root of delta = rho(z_r - delta), rho(z) = A tan z + B tan^3 z (eq. 9), by Newton's
+    method on delta with tan(z_r - delta) = (t_r - tan delta) / (1 + t_r tan delta) and tan delta
+    in series (delta < 1e-2: the first omitted term is 2 delta^5 / 15 < 2e-11 delta): no
+    trigonometric call. Converges in 2-4 steps to 1e-18 rad."""
+    delta = t_r * (A + B * t_r * t_r)
+    for _ in range(30):
+        d2 = delta * delta
+        td = delta * (1.0 + d2 / 3.0)
+        t_a = (t_r - td) / (1.0 + t_r * td)
+        g = delta - t_a * (A + B * t_a * t_a)
+        dg = 1.0 + (A + 3.0 * B * t_a * t_a) * (1.0 + t_a * t_a)
+        step = g / dg
+        delta -= step
+        if abs(step) <= 1e-18:
+            break
+    return delta
+
+
+COS_MAX_REAL_ZENITH = math.cos(MAX_REAL_ZENITH)
+
+
+@njit(cache=True)
+def observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, cache,
                    out_star, out_sensor, out_u_a):
-    """Stars seen by each active sensor (SPEC 7 step 1). Writes index rows, sensor ids and the
-    apparent directions in i; returns the number of stars (it may exceed the buffers' length,
-    in which case only the first len(out_star) are written)."""
+    """Stars seen by each active sensor (SPEC 7 step 1), sensor by sensor in ascending catalogue
+    order. Writes index rows, sensor ids and the apparent directions in i; returns the number of
+    stars (it may exceed the buffers' length, in which case only the first len(out_star) are
+    written). ``cache`` is a :class:`CandidateCache` (:func:`candidate_cache`), kept between
+    calls.
+
+    A star at real zenith distance z_r appears at z_a = z_r - delta (:func:`apparent_offset`),
+    in the plane of the star and the zenith: u_a = cos z_a zeta + sin z_a (u - cos z_r zeta) /
+    sin z_r = alpha u + beta zeta, so its field coordinates are those of u and zeta combined."""
     n = 0
     cap = out_star.shape[0]
-    boresight = np.empty(3)
+    z0, z1, z2 = zeta_i[0], zeta_i[1], zeta_i[2]
+    c_idx, c_n, c_b, c_r, c_mag = cache
+    u_all, mag_all = index.u, index.mag
     for j in range(C_i_s.shape[0]):
         if not active[j]:
             continue
-        for k in range(3):
-            boresight[k] = C_i_s[j, 2, k]
+        bx, by, bz = C_i_s[j, 2, 0], C_i_s[j, 2, 1], C_i_s[j, 2, 2]
         # cone about the boresight: the field's half-diagonal plus the largest refraction shift
-        half_diag = math.atan(math.sqrt(2.0) * tan_half_fov[j])
-        z_bore = math.acos(min(1.0, max(-1.0, _dot3(boresight, zeta_i))))
+        t_fov = tan_half_fov[j]
+        half_diag = math.atan(math.sqrt(2.0) * t_fov)
+        z_bore = math.acos(min(1.0, max(-1.0, bx * z0 + by * z1 + bz * z2)))
         z_edge = min(z_bore + half_diag, MAX_REAL_ZENITH)
         margin = abs(A * math.tan(z_edge)) + abs(B * math.tan(z_edge) ** 3) + 1e-6
-        m = query_cone(index, boresight, math.cos(half_diag + margin), mag_limit[j], candidates)
-        m = min(m, candidates.shape[0])
+        radius = half_diag + margin
+        cos_radius = math.cos(radius)
+        limit = mag_limit[j]
+        m = _candidates(index, j, C_i_s[j, 2], radius, limit, c_idx, c_n, c_b, c_r, c_mag)
+        # the zenith's field coordinates
+        xz = C_i_s[j, 0, 0] * z0 + C_i_s[j, 0, 1] * z1 + C_i_s[j, 0, 2] * z2
+        yz = C_i_s[j, 1, 0] * z0 + C_i_s[j, 1, 1] * z1 + C_i_s[j, 1, 2] * z2
+        zz = bx * z0 + by * z1 + bz * z2
+        # a star whose real direction is farther outside the field than refraction can move it
+        # cannot be seen: |u_a - u_r| <= rho, so x_a <= t z_a needs x_r - t z_r <= rho (1 + t);
+        # twice the cone's margin bounds rho over the cone
+        slack = 2.0 * margin * (1.0 + t_fov)
         for c in range(m):
-            s = candidates[c]
-            u = index.u[s]
-            cz = _dot3(u, zeta_i)
-            z_r = math.acos(min(1.0, max(-1.0, cz)))
-            if z_r >= MAX_REAL_ZENITH:
+            s = c_idx[j, c]
+            if mag_all[s] > limit:
                 continue
-            z_a = apparent_from_real_kernel(z_r, A, B)
-            # u_a = cos z_a zeta + sin z_a t, t the unit tangent from zeta toward u_r
-            sz = math.sin(z_r)
-            u_a = np.empty(3)
+            u0, u1, u2 = u_all[s, 0], u_all[s, 1], u_all[s, 2]
+            zr = bx * u0 + by * u1 + bz * u2
+            if zr < cos_radius:  # outside the cone the query would have made
+                continue
+            xr = C_i_s[j, 0, 0] * u0 + C_i_s[j, 0, 1] * u1 + C_i_s[j, 0, 2] * u2
+            yr = C_i_s[j, 1, 0] * u0 + C_i_s[j, 1, 1] * u1 + C_i_s[j, 1, 2] * u2
+            if abs(xr) - t_fov * zr > slack or abs(yr) - t_fov * zr > slack:
+                continue
+            cz = u0 * z0 + u1 * z1 + u2 * z2
+            if cz <= COS_MAX_REAL_ZENITH:
+                continue
+            w0, w1, w2 = u0 - cz * z0, u1 - cz * z1, u2 - cz * z2
+            sz = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
             if sz > 0.0:
-                for k in range(3):
-                    t = (u[k] - cz * zeta_i[k]) / sz
-                    u_a[k] = math.cos(z_a) * zeta_i[k] + math.sin(z_a) * t
+                delta = apparent_offset(sz / cz, A, B)
+                d2 = delta * delta
+                cd = 1.0 - d2 / 2.0 + d2 * d2 / 24.0
+                sd = delta * (1.0 - d2 / 6.0 + d2 * d2 / 120.0)
+                alpha = (sz * cd - cz * sd) / sz  # sin z_a / sin z_r
+                beta = (cz * cd + sz * sd) - cz * alpha  # cos z_a - cos z_r alpha
             else:
-                for k in range(3):
-                    u_a[k] = u[k]
-            x = C_i_s[j, 0, 0] * u_a[0] + C_i_s[j, 0, 1] * u_a[1] + C_i_s[j, 0, 2] * u_a[2]
-            y = C_i_s[j, 1, 0] * u_a[0] + C_i_s[j, 1, 1] * u_a[1] + C_i_s[j, 1, 2] * u_a[2]
-            z = C_i_s[j, 2, 0] * u_a[0] + C_i_s[j, 2, 1] * u_a[1] + C_i_s[j, 2, 2] * u_a[2]
-            if z <= 0.0 or abs(x) > tan_half_fov[j] * z or abs(y) > tan_half_fov[j] * z:
+                alpha, beta = 1.0, 0.0
+            x = alpha * xr + beta * xz
+            y = alpha * yr + beta * yz
+            z = alpha * zr + beta * zz
+            if z <= 0.0 or abs(x) > t_fov * z or abs(y) > t_fov * z:
                 continue
             if n < cap:
                 out_star[n] = s
                 out_sensor[n] = j
-                for k in range(3):
-                    out_u_a[n, k] = u_a[k]
+                out_u_a[n, 0] = alpha * u0 + beta * z0
+                out_u_a[n, 1] = alpha * u1 + beta * z1
+                out_u_a[n, 2] = alpha * u2 + beta * z2
             n += 1
     return n
 
@@ -247,7 +345,7 @@ class StarSensors:
         self.tan_half_fov = np.tan(0.5 * np.asarray(self.config.fov_deg) * DEG)
         self.mag_limit = np.asarray(self.config.limiting_magnitude, dtype=float)
         self.sigma = self.config.noise_arcsec * ARCSEC
-        self._candidates = np.empty(capacity, dtype=np.int64)
+        self._cache = candidate_cache(N_SENSORS, capacity)
         self._star = np.empty(capacity, dtype=np.int64)
         self._sensor = np.empty(capacity, dtype=np.int64)
         self._u_a = np.empty((capacity, 3))
@@ -302,7 +400,7 @@ class StarSensors:
         if act.shape != (N_SENSORS,):
             raise ValueError(f"active must name {N_SENSORS} sensors, got shape {act.shape}")
         n = observe_kernel(self.index, C_i_s, self.tan_half_fov, mags, act, zeta_i, A, B,
-                           self._candidates, self._star, self._sensor, self._u_a)
+                           self._cache, self._star, self._sensor, self._u_a)
         if n > self._star.shape[0]:
             raise RuntimeError(f"{n} stars seen, more than the buffer of {self._star.shape[0]}; raise capacity")
         star = self._star[:n].copy()
@@ -321,6 +419,7 @@ class StarSensors:
 
 
 __all__ = [
-    "RefractionConfig", "StarSensorConfig", "StarObservation", "StarSensors", "observe_kernel",
+    "RefractionConfig", "StarSensorConfig", "StarObservation", "StarSensors", "observe_kernel", "CandidateCache",
+    "candidate_cache", "apparent_offset",
     "add_direction_noise", "perturb_direction_kernel", "SENSOR_NAMES", "N_SENSORS",
 ]

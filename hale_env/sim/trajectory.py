@@ -23,6 +23,9 @@ Truth stepping (numba, the 10 Hz loop). The truth state is a float64[TRUTH_SIZE]
     11-13  pos_prev      position one step back (the position update extrapolates with it)
     14-16  vel_prev      velocity one step back
     17-19  euler_prev    (psi, theta, phi_r) one step back
+    20-28  C_cache       C_b_n of the Euler angles in 29-31 (the last one computed: each step's
+                         C_b_n is the next step's C_b_n one step back)
+    29-31  C_euler       the Euler angles of C_cache (NaN before the first)
 
 ``truth_step`` needs only the state and the command of the moment (targets and ramp rates), not
 the segment table, so environments can choose commands online. Position comes from the very
@@ -77,7 +80,9 @@ S_PSI_DOT = 10
 S_POS_PREV = 11
 S_VEL_PREV = 14
 S_EULER_PREV = 17
-TRUTH_SIZE = 20
+S_C_CACHE = 20  # C_b_n of the Euler angles at S_C_EULER (9, row-major): computed once per step
+S_C_EULER = 29
+TRUTH_SIZE = 32
 
 
 # --- configuration ------------------------------------------------------------------------------
@@ -413,6 +418,7 @@ def truth_init(state, lat, lon, h, psi, speed):
         state[S_POS_PREV + i] = state[S_POS + i]
         state[S_VEL_PREV + i] = state[S_VEL + i]
         state[S_EULER_PREV + i] = state[S_EULER + i]
+        state[S_C_EULER + i] = np.nan
 
 
 @njit(cache=True)
@@ -465,15 +471,32 @@ def _C_b_n_from_euler(psi, theta, phi_r, out):
 
 
 @njit(cache=True)
+def _C_b_n_cached(state, k, out):
+    """out = C_b_n of the Euler angles at state[k:k+3], from the cache when it holds them (the
+    same angles give the same bits), computed and cached otherwise."""
+    psi, theta, phi_r = state[k], state[k + 1], state[k + 2]
+    if psi == state[S_C_EULER] and theta == state[S_C_EULER + 1] and phi_r == state[S_C_EULER + 2]:
+        for i in range(3):
+            for j in range(3):
+                out[i, j] = state[S_C_CACHE + 3 * i + j]
+        return
+    _C_b_n_from_euler(psi, theta, phi_r, out)
+    for i in range(3):
+        for j in range(3):
+            state[S_C_CACHE + 3 * i + j] = out[i, j]
+    state[S_C_EULER], state[S_C_EULER + 1], state[S_C_EULER + 2] = psi, theta, phi_r
+
+
+@njit(cache=True)
 def truth_C_b_n(state, out):
     """out = the true C_b_n (b to n) of the state."""
-    _C_b_n_from_euler(state[S_EULER + 0], state[S_EULER + 1], state[S_EULER + 2], out)
+    _C_b_n_cached(state, S_EULER, out)
 
 
 @njit(cache=True)
 def truth_C_b_n_prev(state, out):
     """out = the true C_b_n one step back."""
-    _C_b_n_from_euler(state[S_EULER_PREV + 0], state[S_EULER_PREV + 1], state[S_EULER_PREV + 2], out)
+    _C_b_n_cached(state, S_EULER_PREV, out)
 
 
 TRUTH_WORK_ROWS = 6 + WORK_ROWS
@@ -553,6 +576,7 @@ def simulate_truth(plan: FlightPlanConfig, dt: float = 0.1, duration_s: float | 
 __all__ = [
     "SegmentConfig", "FlightPlanConfig", "level", "turn", "climb", "paper_cycle_segments",
     "segment_table", "plan_profile", "segment_index", "truth_init", "truth_step", "truth_C_b_n",
-    "truth_C_b_n_prev", "truth_imu_step", "truth_work", "TRUTH_WORK_ROWS", "simulate_truth", "TRUTH_SIZE", "S_T", "S_POS", "S_VEL",
+    "truth_C_b_n_prev", "truth_imu_step", "truth_work", "TRUTH_WORK_ROWS", "simulate_truth", "TRUTH_SIZE",
+    "S_C_CACHE", "S_C_EULER", "S_T", "S_POS", "S_VEL",
     "S_EULER", "S_PSI_DOT", "S_POS_PREV", "S_VEL_PREV", "S_EULER_PREV",
 ]

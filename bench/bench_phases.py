@@ -1,0 +1,97 @@
+"""Where a flight's time goes: the 10 Hz loop's phases timed cumulatively on the paper's 4 h
+flight (corrected navigator, one core).
+
+    python bench/bench_phases.py [--repeats N] [--preset NAME] [--json PATH]
+
+Each line runs the loop with one more phase than the line before (the truth and IMU; + the INS
+and the transition matrix; + the covariance propagation; + the star epoch with the altimeter's
+update and the feedback, without which the filter would not stay sane; + the record: the whole
+flight), best of N, so the differences are each phase's cost.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+from numba import njit  # noqa: E402
+
+from hale_env.flight import FlightBatch, FlightConfig  # noqa: E402
+from hale_env.flight.phases import (altimeter_and_feedback, ins_and_transition, propagate_covariance,  # noqa: E402
+                                    star_epoch, truth_and_imu, write_record)
+
+FLIGHT_S = 4 * 3600.0
+PHASES = ("truth and IMU", "INS and transition", "covariance propagation", "star epoch, altimeter, feedback",
+          "record")
+
+
+@njit(cache=True)
+def _run(f, w, records, c, n_steps, rng_imu, rng_star, rng_alt, depth):
+    n_rows = 0
+    for _ in range(n_steps):
+        truth_and_imu(f, w, c, rng_imu)
+        if depth < 2:
+            continue
+        if not ins_and_transition(f, w, c):
+            continue
+        if depth >= 3:
+            propagate_covariance(f, w, c)
+        if depth >= 4:
+            star_epoch(f, w, c, rng_star)
+            altimeter_and_feedback(f, w, c, rng_alt)
+        if depth >= 5:
+            write_record(f, w, c, records[n_rows])
+            n_rows += 1
+    return n_rows
+
+
+def time_depth(cfg, depth: int, repeats: int, sensors) -> float:
+    best = float("inf")
+    for k in range(repeats):
+        b = FlightBatch(cfg, 1, sensors=sensors)
+        b.start(0, k)
+        b.rows["cmd_active"] = 1
+        b.rows["cmd_guide_mode"] = 0
+        b.rows["cmd_mag"] = b.sensors.mag_limit
+        n_steps = b.steps_for(FLIGHT_S)
+        records = np.zeros(n_steps // b.update_every + 1, dtype=__import__("hale_env").flight.RECORD_DTYPE)
+        g = b._typed_lists()
+        t0 = time.perf_counter()
+        _run(b.rows[0], b._work[0], records, b.consts, n_steps, g[0][0], g[1][0], g[2][0], depth)
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--preset", default="paper-table2", help="IMU preset (paper-table2: 15 states; tactical: 21)")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    cfg = FlightConfig.from_dict({"imu": {"preset": args.preset}})
+    sensors = FlightBatch(cfg, 1).sensors
+    time_depth(cfg, 5, 1, sensors)  # compile
+    cumulative = [time_depth(cfg, d, args.repeats, sensors) for d in range(1, 6)]
+    steps, updates = FLIGHT_S / 0.1, FLIGHT_S / 0.5
+    print(f"4 h corrected flight, IMU {args.preset}, one core, best of {args.repeats}: cumulative and per phase")
+    print(f"{'phase':>30}  {'cumulative s':>12}  {'phase s':>8}  {'us per call':>11}")
+    out = {}
+    prev = 0.0
+    for k, (name, t) in enumerate(zip(PHASES, cumulative)):
+        per = (t - prev) / (steps if k < 2 else updates) * 1e6
+        print(f"{name:>30}  {t:12.3f}  {t - prev:8.3f}  {per:11.2f}")
+        out[name] = {"cumulative_s": t, "phase_s": t - prev, "us_per_call": per}
+        prev = t
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump({"preset": args.preset, "phases": out}, fh, indent=2)
+
+
+if __name__ == "__main__":
+    main()
