@@ -31,7 +31,7 @@ import hale_env  # noqa: F401  (registers the ids, also inside SubprocVecEnv wor
 
 ALGOS = ("ppo", "a2c", "dqn", "maskable-ppo")
 EVAL_SEED_OFFSET = 10_000
-VEC_KINDS = ("subproc", "dummy")
+VEC_KINDS = ("native", "subproc", "dummy")
 # SubprocVecEnv start method. "forkserver" starts each worker from a clean server process, so a
 # worker never inherits the parent's torch or numba thread pools or locks ("fork" after torch
 # has started its threads can hang). Measured on the 2-CPU development machine, two day-cruise
@@ -159,11 +159,18 @@ def make_env_fn(env_id: str, scenario: str, algo: str, overrides: dict | None = 
 
 
 def make_vec_env(env_id: str, scenario: str, n_envs: int, seed: int, algo: str, overrides: dict | None = None,
-                 vec: str = "subproc", monitor_dir: str | Path | None = None, start_method: str | None = None):
-    """``n_envs`` environments in a ``SubprocVecEnv`` (one process each: use as many as cores)
-    or a ``DummyVecEnv`` (in this process), seeded ``seed ... seed+n_envs-1`` at their first
-    reset. ``monitor_dir`` keeps each environment's episode log (``NAME_k.monitor.csv``)."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+                 vec: str = "native", monitor_dir: str | Path | None = None, start_method: str | None = None):
+    """``n_envs`` environments, seeded ``seed ... seed+n_envs-1`` at their first reset:
+
+    * ``native`` (the default): the native vector environment, N flights in this process
+      advanced by one numba call parallel over flights (``NUMBA_NUM_THREADS`` threads), through
+      :class:`agents.vec.HaleVecEnv` in a ``VecMonitor`` (``monitor_dir/vec.monitor.csv``);
+    * ``subproc``: a ``SubprocVecEnv``, one process per environment;
+    * ``dummy``: a ``DummyVecEnv``, the environments one after the other in this process.
+
+    All three fly the same episodes for the same seed. With ``subproc`` and ``dummy``,
+    ``monitor_dir`` keeps each environment's episode log (``env_k.monitor.csv``)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
     if vec not in VEC_KINDS:
         raise ValueError(f"unknown vec {vec!r}; known: {', '.join(VEC_KINDS)}")
@@ -172,6 +179,21 @@ def make_vec_env(env_id: str, scenario: str, n_envs: int, seed: int, algo: str, 
     if env_id not in gym.registry:
         from hale_env.envs import ENV_IDS
         raise ValueError(f"unknown environment id {env_id!r}; hale-env ids: {', '.join(ENV_IDS)}")
+    if vec == "native":
+        from .vec import HaleVecEnv
+
+        algo_class(algo)  # a bad name fails before any flight is built
+        venv = HaleVecEnv(env_id, scenario, n_envs, overrides)
+        if needs_flattening(algo, venv.action_space):  # DQN on a MultiDiscrete id
+            venv.close()
+            venv = HaleVecEnv(env_id, scenario, n_envs, overrides, flatten=True)
+        monitor_file = None
+        if monitor_dir is not None:
+            Path(monitor_dir).mkdir(parents=True, exist_ok=True)
+            monitor_file = str(Path(monitor_dir) / "vec")
+        venv = VecMonitor(venv, filename=monitor_file)
+        venv.seed(seed)
+        return venv
     fns = []
     for k in range(n_envs):
         monitor_file = None

@@ -284,14 +284,16 @@ def _callbacks(base_meta: dict, run_dir: Path, eval_env, eval_seed: int, eval_fr
     return [checkpoint, evaluation]
 
 
-def train(algo: str, env_id: str, scenario: str, timesteps: int, seed: int = 0, n_envs: int = 2,
+def train(algo: str, env_id: str, scenario: str, timesteps: int, seed: int = 0, n_envs: int = 8,
           out_dir: str | Path = DEFAULT_OUT, config_path: str | Path | None = None, overrides: dict | None = None,
           eval_freq: int = 20_000, n_eval_episodes: int = 5, progress: bool = True, checkpoint_freq: int = 50_000,
-          vec: str = "subproc", torch_threads: int | None = 1, argv: list[str] | None = None,
+          vec: str = "native", torch_threads: int | None = 1, argv: list[str] | None = None,
           verbose: int = 0) -> Path:
     """Train ``algo`` on ``gymnasium.make(env_id, scenario=scenario, **overrides)`` for
-    ``timesteps`` steps on ``n_envs`` environments (``vec="subproc"``: one process each, as many
-    as cores; ``"dummy"``: in this process) and return the path of the final model.
+    ``timesteps`` steps on ``n_envs`` environments (``vec="native"``: the native vector
+    environment, all flights in one numba call over ``NUMBA_NUM_THREADS`` threads;
+    ``"subproc"``: one process each, as many as cores; ``"dummy"``: one after the other in this
+    process; the same episodes by all three) and return the path of the final model.
 
     Every ``eval_freq`` timesteps the deterministic policy flies ``n_eval_episodes`` episodes on
     the evaluation seeds (``seed + 10_000``: see the module docstring) and the best so far is

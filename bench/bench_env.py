@@ -1,78 +1,181 @@
-"""Environment speed: steps per second at the default 60 s decision interval with random
-(masked) actions, for one environment and through SyncVectorEnv and AsyncVectorEnv with 2 envs.
+"""Environment speed on one machine: steps per second at the scenario's 60 s decisions.
 
-    python bench/bench_env.py [--steps N] [--scenario NAME]
+    python bench/bench_env.py [--steps N] [--num-envs N] [--scenario NAME] [--train-timesteps N]
+                              [--quick] [--json PATH]
 
-Target (issue): at least 200 steps/s on one core for a single environment (12,000 x real time).
+Measures, each after a warm-up (numba's cache, the first resets), with random masked actions
+and the episodes' resets included:
+
+* one environment (``gymnasium.make``) of each id;
+* the native vector environment (``gymnasium.make_vec(..., vectorization_mode=
+  "vector_entry_point")``, N flights in one numba call) on 1 and on 2 threads
+  (``numba.set_num_threads``), env-steps per second, and the ratio;
+* Gymnasium's process-based ``AsyncVectorEnv`` with 2 workers, for comparison;
+* MaskablePPO (``configs/agents/maskable-ppo.yaml``, torch on one thread) training on the native
+  vector environment through :class:`agents.vec.HaleVecEnv`: timesteps per second of
+  ``learn()``, rollouts and gradient steps together (needs the ``[rl]`` extra; skipped without
+  it, and said so).
+
+``--json PATH`` writes ``{"single_steps_per_s": .., "vector_steps_per_s": {"1": .., "2": ..},
+"vector_thread_ratio": .., "async_steps_per_s": .., "train_timesteps_per_s": .., ...}``; the
+README's speed table comes from it. Targets (issue "One flight state, many flights at once"):
+vector >= 1000 env-steps/s per core, >= 1.8x from 1 to 2 threads, training >= 1000 timesteps/s.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import platform
 import time
 
-os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+os.environ.setdefault("NUMBA_NUM_THREADS", "2")  # the vector env's threads; set per measurement below
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import gymnasium  # noqa: E402
+import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 import hale_env  # noqa: E402,F401
+from common import write_json  # noqa: E402  (bench/common.py)
+from hale_env.envs.actions import sample_allowed  # noqa: E402
+
+IDS = ("hale_env/StarNav-v0", "hale_env/StarNavManoeuvre-v0", "hale_env/StarNavJoint-v0")
 
 
-def single(env_id: str, scenario: str, steps: int) -> tuple[float, float]:
+def single(env_id: str, scenario: str, steps: int) -> float:
     env = gymnasium.make(env_id, scenario=scenario)
+    rng = np.random.default_rng(0)
     env.reset(seed=0)
-    env.action_space.seed(0)
-    for _ in range(5):  # warm: numba cache, first render-free steps
-        env.step(env.action_space.sample())
+    for _ in range(5):  # warm: the numba cache, the first steps
+        env.step(sample_allowed(env.action_space, env.unwrapped.action_masks(), rng))
     env.reset(seed=1)
-    n, resets, t0 = 0, 0, time.perf_counter()
+    n, t0 = 0, time.perf_counter()
     while n < steps:
-        mask = env.unwrapped.action_masks()
-        action = env.action_space.sample(mask=mask.astype(np.int8)) if mask.ndim == 1 and hasattr(env.action_space, "n") \
-            else env.action_space.sample()
-        _, _, term, trunc, _ = env.step(action)
+        _, _, term, trunc, _ = env.step(sample_allowed(env.action_space, env.unwrapped.action_masks(), rng))
         n += 1
         if term or trunc:
             env.reset()
-            resets += 1
-    dt = time.perf_counter() - t0
+    rate = n / (time.perf_counter() - t0)
     env.close()
-    return n / dt, resets
+    return rate
 
 
-def vector(mode: str, scenario: str, steps: int, num_envs: int = 2) -> float:
-    envs = gymnasium.make_vec("hale_env/StarNav-v0", num_envs=num_envs, vectorization_mode=mode, scenario=scenario)
+def native(env_id: str, scenario: str, steps: int, num_envs: int, threads: int) -> float:
+    numba.set_num_threads(threads)
+    envs = gymnasium.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", scenario=scenario)
+    rng = np.random.default_rng(0)
+    envs.reset(seed=0)
+    space = envs.single_action_space
+
+    def actions():
+        masks = envs.unwrapped.action_masks() if hasattr(envs, "unwrapped") else envs.action_masks()
+        return np.array([sample_allowed(space, m, rng) for m in masks])
+
+    for _ in range(5):
+        envs.step(actions())
+    n, t0 = 0, time.perf_counter()
+    while n < steps:
+        envs.step(actions())  # next-step autoreset: the resets are inside
+        n += num_envs
+    rate = n / (time.perf_counter() - t0)
+    envs.close()
+    return rate
+
+
+def process_based(scenario: str, steps: int, num_envs: int = 2) -> float:
+    envs = gymnasium.make_vec("hale_env/StarNav-v0", num_envs=num_envs, vectorization_mode="async", scenario=scenario)
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     for _ in range(5):
         envs.step(rng.integers(0, envs.single_action_space.n, size=num_envs))
-    t0 = time.perf_counter()
-    n = 0
+    n, t0 = 0, time.perf_counter()
     while n < steps:
         envs.step(rng.integers(0, envs.single_action_space.n, size=num_envs))
         n += num_envs
-    dt = time.perf_counter() - t0
+    rate = n / (time.perf_counter() - t0)
     envs.close()
-    return n / dt
+    return rate
+
+
+def train_rate(scenario: str, num_envs: int, timesteps: int, threads: int) -> float | None:
+    try:
+        import torch
+        from sb3_contrib import MaskablePPO
+    except ImportError:
+        return None
+    from agents.sb3 import make_vec_env
+    from agents.train import load_hyperparameters, validate_hyperparameters
+
+    numba.set_num_threads(threads)
+    torch.set_num_threads(1)
+    hp = validate_hyperparameters("maskable-ppo", load_hyperparameters("maskable-ppo", "hale_env/StarNav-v0"))
+    hp.pop("normalize", None)
+    policy = hp.pop("policy")
+    env = make_vec_env("hale_env/StarNav-v0", scenario, num_envs, 0, "maskable-ppo", vec="native")
+    model = MaskablePPO(policy, env, seed=0, device="cpu", **hp)
+    model.learn(hp.get("n_steps", 512) * num_envs)  # warm: the first rollout and update
+    t0 = time.perf_counter()
+    model.learn(timesteps, reset_num_timesteps=False)
+    rate = timesteps / (time.perf_counter() - t0)
+    env.close()
+    return rate
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2000)
-    parser.add_argument("--scenario", default="day-cruise")
-    args = parser.parse_args()
-    print(f"scenario {args.scenario}, 60 s per step, random masked actions, {args.steps} steps (env resets included)")
-    print(f"{'what':>40}  {'steps/s':>9}  {'x real time':>11}")
-    for env_id in ("hale_env/StarNav-v0", "hale_env/StarNavManoeuvre-v0", "hale_env/StarNavJoint-v0"):
-        rate, _ = single(env_id, args.scenario, args.steps)
-        print(f"{env_id + ', 1 env':>40}  {rate:9.0f}  {rate * 60:11,.0f}")
-    for mode in ("sync", "async"):
-        rate = vector(mode, args.scenario, args.steps)
-        print(f"{'StarNav-v0, ' + mode + ' vector, 2 envs':>40}  {rate:9.0f}  {rate * 60:11,.0f}")
-    print("target: >= 200 steps/s for one environment on one core")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=3000, help="steps per single-env measurement (default 3000)")
+    ap.add_argument("--num-envs", type=int, default=8, help="flights of the native vector env (default 8)")
+    ap.add_argument("--scenario", default="day-cruise")
+    ap.add_argument("--train-timesteps", type=int, default=32768, help="MaskablePPO timesteps timed (default 32768)")
+    ap.add_argument("--quick", action="store_true", help="StarNav-v0 only, and no training")
+    ap.add_argument("--json", default=None, metavar="PATH")
+    args = ap.parse_args()
+    cores = os.cpu_count()
+    threads = min(2, numba.config.NUMBA_NUM_THREADS)
+    out: dict = {"scenario": args.scenario, "decision_interval_s": 60, "num_envs": args.num_envs,
+                 "cpu": platform.processor() or platform.machine(), "cores": cores}
+    print(f"scenario {args.scenario}, 60 s per step, random masked actions, resets included; {cores} cores")
+    print(f"{'what':>52}  {'steps/s':>9}  {'x real time':>11}")
+
+    def row(what, rate):
+        print(f"{what:>52}  {rate:9.0f}  {rate * 60:11,.0f}")
+
+    ids = IDS[:1] if args.quick else IDS
+    out["single_steps_per_s_by_id"] = {}
+    for env_id in ids:
+        rate = single(env_id, args.scenario, args.steps)
+        out["single_steps_per_s_by_id"][env_id] = rate
+        row(f"{env_id}, 1 env", rate)
+    out["single_steps_per_s"] = out["single_steps_per_s_by_id"][IDS[0]]
+    vec_steps = max(args.steps * 2, 40 * args.num_envs)
+    out["vector_steps_per_s"] = {}
+    for k in range(1, threads + 1):
+        rate = native(IDS[0], args.scenario, vec_steps, args.num_envs, k)
+        out["vector_steps_per_s"][str(k)] = rate
+        row(f"StarNav-v0, native vector, {args.num_envs} envs, {k} thread{'s' if k > 1 else ''}", rate)
+    if threads >= 2:
+        out["vector_thread_ratio"] = out["vector_steps_per_s"]["2"] / out["vector_steps_per_s"]["1"]
+        print(f"{'native vector, 2 threads / 1 thread':>52}  {out['vector_thread_ratio']:9.2f}x")
+    if not args.quick:
+        for env_id in IDS[1:]:
+            rate = native(env_id, args.scenario, vec_steps, args.num_envs, threads)
+            out.setdefault("vector_steps_per_s_by_id", {})[env_id] = rate
+            row(f"{env_id.split('/')[1]}, native vector, {threads} threads", rate)
+    rate = process_based(args.scenario, args.steps)
+    out["async_steps_per_s"] = rate
+    row("StarNav-v0, AsyncVectorEnv, 2 processes", rate)
+    if not args.quick:
+        rate = train_rate(args.scenario, args.num_envs, args.train_timesteps, threads)
+        out["train_timesteps_per_s"] = rate
+        if rate is None:
+            print("MaskablePPO training: skipped (the [rl] extra is not installed)")
+        else:
+            print(f"{f'MaskablePPO learn(), native vector, {args.num_envs} envs, {threads} threads':>52}  "
+                  f"{rate:9.0f}  timesteps/s")
+    print("targets: native vector >= 1000 env-steps/s per core and >= 1.8x on 2 threads; training >= 1000 "
+          "timesteps/s")
+    write_json(args.json, out)
 
 
 if __name__ == "__main__":

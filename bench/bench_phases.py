@@ -1,7 +1,7 @@
 """Where a flight's time goes: the 10 Hz loop's phases timed cumulatively on the paper's 4 h
 flight (corrected navigator, one core).
 
-    python bench/bench_phases.py [--repeats N] [--preset NAME] [--json PATH]
+    python bench/bench_phases.py [--repeats N] [--preset NAME] [--scenario NAME] [--json PATH]
 
 Each line runs the loop with one more phase than the line before (the truth and IMU; + the INS
 and the transition matrix; + the covariance propagation; + the star epoch with the altimeter's
@@ -46,16 +46,16 @@ def _run(f, w, records, c, n_steps, rng_imu, rng_star, rng_alt, depth):
             star_epoch(f, w, c, rng_star)
             altimeter_and_feedback(f, w, c, rng_alt)
         if depth >= 5:
-            write_record(f, w, c, records[n_rows])
+            write_record(f, w, c, records[n_rows], c.check_every_update)
             n_rows += 1
     return n_rows
 
 
-def time_depth(cfg, depth: int, repeats: int, sensors) -> float:
+def time_depth(cfg, depth: int, repeats: int, sensors, ephemeris=None) -> float:
     best = float("inf")
     for k in range(repeats):
-        b = FlightBatch(cfg, 1, sensors=sensors)
-        b.start(0, k)
+        b = FlightBatch(cfg, 1, sensors=sensors, sky=ephemeris is not None)
+        b.start(0, k, ephemeris=ephemeris)
         b.rows["cmd_active"] = 1
         b.rows["cmd_guide_mode"] = 0
         b.rows["cmd_mag"] = b.sensors.mag_limit
@@ -72,14 +72,30 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--preset", default="paper-table2", help="IMU preset (paper-table2: 15 states; tactical: 21)")
+    ap.add_argument("--scenario", default=None,
+                    help="fly a scenario's flight configuration (its IMU, sky model and sensors) under its real sky on "
+                         "a fixed date, instead of the paper's night (e.g. day-cruise)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    cfg = FlightConfig.from_dict({"imu": {"preset": args.preset}})
-    sensors = FlightBatch(cfg, 1).sensors
-    time_depth(cfg, 5, 1, sensors)  # compile
-    cumulative = [time_depth(cfg, d, args.repeats, sensors) for d in range(1, 6)]
+    ephemeris = None
+    if args.scenario:
+        import datetime as dt
+
+        from hale_env.scenario import load_scenario
+        from hale_env.sky.ephemeris import compute_ephemeris
+
+        sc = load_scenario(args.scenario)
+        cfg = sc.flight
+        ephemeris = compute_ephemeris(dt.datetime(2025, 6, 1, 7, tzinfo=dt.timezone.utc), FLIGHT_S + 60.0)
+        args.preset = cfg.imu.preset or "custom"
+    else:
+        cfg = FlightConfig.from_dict({"imu": {"preset": args.preset}})
+    sensors = FlightBatch(cfg, 1, sky=ephemeris is not None).sensors
+    time_depth(cfg, 5, 1, sensors, ephemeris)  # compile
+    cumulative = [time_depth(cfg, d, args.repeats, sensors, ephemeris) for d in range(1, 6)]
     steps, updates = FLIGHT_S / 0.1, FLIGHT_S / 0.5
-    print(f"4 h corrected flight, IMU {args.preset}, one core, best of {args.repeats}: cumulative and per phase")
+    where = f"scenario {args.scenario} (real sky)" if args.scenario else "the paper's night"
+    print(f"4 h corrected flight, {where}, IMU {args.preset}, one core, best of {args.repeats}: cumulative and per phase")
     print(f"{'phase':>30}  {'cumulative s':>12}  {'phase s':>8}  {'us per call':>11}")
     out = {}
     prev = 0.0

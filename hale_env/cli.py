@@ -131,8 +131,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a scenario of configs/scenarios (paper-night, day-cruise, dawn-24h) or a YAML path")
     tr.add_argument("--timesteps", required=True, type=_positive_int, metavar="N", help="environment steps to train")
     tr.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the run (default 0)")
-    tr.add_argument("--n-envs", type=_positive_int, default=2, metavar="K",
-                    help="environments in parallel, one process each (default 2: one per core)")
+    tr.add_argument("--n-envs", type=_positive_int, default=8, metavar="K",
+                    help="environments stepped together (default 8; with --vec subproc, one process each: as many "
+                         "as cores)")
     tr.add_argument("--out", type=Path, default=Path("agents/runs"), metavar="DIR",
                     help="folder of the runs and of the TensorBoard logs (default agents/runs)")
     tr.add_argument("--config", type=_existing_file, default=None, metavar="PATH",
@@ -145,8 +146,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="episodes per evaluation (default 5)")
     tr.add_argument("--checkpoint-freq", type=_positive_int, default=50_000, metavar="N",
                     help="save a checkpoint every N timesteps (default 50000)")
-    tr.add_argument("--vec", choices=("subproc", "dummy"), default="subproc",
-                    help="subproc: one process per environment (default); dummy: all in this process")
+    tr.add_argument("--vec", choices=("native", "subproc", "dummy"), default="native",
+                    help="native: the native vector environment, every flight in one numba call over "
+                         "NUMBA_NUM_THREADS threads (default); subproc: one process per environment; dummy: one "
+                         "after the other in this process. All three fly the same episodes for the same seed")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     ev = sub.add_parser("evaluate", help="evaluate policies on the same held-out seeds (needs the [rl] extra)",

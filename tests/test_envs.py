@@ -138,7 +138,7 @@ def _sun_on_sensor(env, j):
     lat, lon = f.truth[S_POS], f.truth[S_POS + 1]
     C_i_b = rot.C_i_b_from_relative(rot.C_n_b_from_euler(*f.truth[S_EULER:S_EULER + 3]), f.A0, lat, lon)
     bore_i = u._sensors.boresights_b()[j] @ C_i_b
-    e = u.ephemeris
+    e = u.ephemeris.whole()  # the flight's streamed sun and moon as one table, to change
     n = e.t_s.size
     fake = Ephemeris(start_utc=e.start_utc, step_s=e.step_s, t_s=e.t_s, sun_i=np.tile(bore_i, (n, 1)),
                      moon_r_i=e.moon_r_i, moon_illuminated_fraction=e.moon_illuminated_fraction, A0=e.A0)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import datetime as dt
 import math
+import pickle
 import warnings
 
 import erfa
@@ -345,3 +346,26 @@ def test_loading_is_cached_silent_and_offline():
         warnings.simplefilter("error")  # the expired-finals2000A.all warning must not escape
         compute_ephemeris(dt.datetime(2025, 1, 1), 60.0)
     assert ephem_mod._skyfield() is ephem_mod._skyfield(), "DE421 must be loaded once per process"
+
+
+def test_the_streamed_ephemeris_is_the_whole_table_bit_for_bit_and_pickles_small():
+    """EphemerisStream (what an environment's flight holds) computes 6 h chunks as the flight
+    reaches them; every window equals the whole table's samples, across chunk boundaries, and a
+    pickled stream carries its grid, not its chunks."""
+    start = dt.datetime(2026, 6, 21, 3, 0)
+    whole = compute_ephemeris(start, 2 * 86400.0, step_s=60.0)
+    stream = ephem_mod.EphemerisStream(start, 2 * 86400.0, step_s=60.0)
+    assert stream.n_samples == whole.n_samples and stream.A0 == whole.A0
+    for first, m in [(0, 8), (355, 10), (2870, 11), (1000, 1)]:
+        for a, b in zip(stream.window(first, m), whole.window(first, m)):
+            assert np.array_equal(a, b)
+    assert len(stream._chunks) <= 2, "at most the chunk in use and the one before it are held"
+    for t in (0.0, 21599.5, 86400.0, whole.duration_s):
+        for a, b in zip(stream.at(t), whole.at(t)):
+            assert np.array_equal(a, b)
+    thawed = pickle.loads(pickle.dumps(stream))
+    assert thawed._chunks == {} and len(pickle.dumps(stream)) < 2000
+    for a, b in zip(thawed.window(700, 30), whole.window(700, 30)):
+        assert np.array_equal(a, b)
+    with pytest.raises(ValueError, match="outside the grid"):
+        stream.window(whole.n_samples - 2, 5)

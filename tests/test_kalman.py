@@ -394,7 +394,8 @@ def test_trapezoid_noise_is_second_order_and_rectangle_first_order():
 def random_spd(rng, n, log_cond):
     Q, _ = np.linalg.qr(rng.normal(size=(n, n)))
     lam = 10.0 ** rng.uniform(-log_cond, 0, n)
-    return (Q * lam) @ Q.T
+    A = (Q * lam) @ Q.T
+    return 0.5 * (A + A.T)  # exactly symmetric, as the filter's P always is
 
 
 @pytest.mark.parametrize("structured", [True, False])
@@ -533,7 +534,7 @@ def test_joseph_scalar_equals_the_textbook_update_and_keeps_P_positive_definite(
     assert np.abs(x - (x0 + K * innov)).max() <= 1e-12 * x_scale, "the state update is not x + K (z - h x)"
     textbook = P0 - np.outer(u, u) / s_ref  # (I - K h) P
     assert np.abs(P - textbook).max() <= 1e-12 * scale, "Joseph form differs from the textbook update"
-    assert np.array_equal(P, P.T), "the Joseph update left P asymmetric"
+    assert np.array_equal(P, P.T), "the Joseph update left a symmetric P asymmetric"
     lam = np.linalg.eigvalsh(P)
     rounding = 10 * N * EPS * np.linalg.eigvalsh(P0)[-1]
     assert lam[0] >= lower_bound_after_update(P0, h, r) - rounding > 0, "P lost positive definiteness"

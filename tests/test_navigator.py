@@ -6,7 +6,7 @@ import pytest
 
 from hale_env import rotation as rot
 from hale_env.nav.kalman import IDX_ATT, IDX_POS, N_STATES
-from hale_env.nav.navigator import NavigatorConfig, star_information, star_update
+from hale_env.nav.navigator import STAR_SCRATCH, NavigatorConfig, star_information, star_update
 from hale_env.config import ConfigError
 from hale_env.units import ARCSEC, DEG
 
@@ -54,7 +54,8 @@ def test_star_update_moves_the_state_toward_the_truth():
     x = np.zeros(N_STATES)
     P = np.diag([1.0] * 3 + [(10 * ARCSEC) ** 2] * 3 + [(1e-12)] * 3 + [1e-20] * 6)
     used, nis = star_update(x, P, M, Y, C_n_b_ins, lat, (0.01 * ARCSEC) ** 2, np.empty(N_STATES),
-                            np.empty(2 * N_STATES), np.empty((3, 3)))
+                            np.empty(2 * N_STATES), np.empty((3, 3)), np.empty(STAR_SCRATCH),
+                            np.empty(3, dtype=np.int64))
     assert used == 3 and np.isfinite(nis)
     np.testing.assert_allclose(x[IDX_ATT:IDX_ATT + 3], Phi, atol=0.01 * ARCSEC)
     assert np.all(np.abs(x[IDX_POS:IDX_POS + 2]) < 1e-3 * ARCSEC)
@@ -71,7 +72,8 @@ def test_one_star_gives_two_measurements_and_none_gives_none(n, expected_rows):
     P = np.eye(N_STATES) * 1e-8
     P0 = P.copy()
     used, _ = star_update(x, P, M, Y, C_n_b_ins, lat, (2 * ARCSEC) ** 2, np.empty(N_STATES),
-                          np.empty(2 * N_STATES), np.empty((3, 3)))
+                          np.empty(2 * N_STATES), np.empty((3, 3)), np.empty(STAR_SCRATCH),
+                          np.empty(3, dtype=np.int64))
     assert used == expected_rows
     if n == 0:
         assert np.array_equal(P, P0) and not x.any()
@@ -103,7 +105,7 @@ def test_the_decorrelated_star_update_is_the_batch_update(n_stars):
     P = P0.copy()
     sigma2 = (2.0 * ARCSEC) ** 2
     used, nis = star_update(x, P, M, Y, C_n_b_ins, lat, sigma2, np.empty(N_STATES), np.empty(2 * N_STATES),
-                            np.empty((3, 3)))
+                            np.empty((3, 3)), np.empty(STAR_SCRATCH), np.empty(3, dtype=np.int64))
     # the batch update: Y = M C_n^b psi + w, psi = theta_map dpos - Phi, cov(w) = sigma^2 M
     G = np.zeros((3, N_STATES))
     G[:, IDX_ATT:IDX_ATT + 3] = -np.eye(3)

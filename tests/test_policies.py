@@ -42,7 +42,7 @@ def sun_on_sensor(env, j):
     u = env.unwrapped
     C_i_b = u.estimated_attitude()[0]
     bore_i = u.star_sensors.C_b_s[j][2] @ C_i_b
-    e = u.ephemeris
+    e = u.ephemeris.whole()  # the flight's streamed sun and moon as one table, to change
     fake = dataclasses.replace(e, sun_i=np.tile(bore_i, (e.t_s.size, 1)))
     u.ephemeris = fake
     f = u.flight
@@ -243,8 +243,8 @@ def sky_forbidden(env):
         for name in ("predicted_sky", "_predicted_sky", "estimated_attitude", "estimated_frames", "predicted_stars"):
             mp.setattr(u, name, refuse)
         mp.setattr(u, "onboard", Refusing())  # the aircraft's sky model
-        mp.setattr(u, "ephemeris", Refusing())
-        mp.setattr(type(u), "star_sensors", property(refuse))
+        for name in ("ephemeris", "star_sensors"):  # properties of the class
+            mp.setattr(type(u), name, property(refuse))
         yield
 
 
@@ -426,6 +426,8 @@ def test_greedy_reads_the_estimate_and_never_the_truth():
     other[7] += np.pi
     row = f.row  # the flight's state: the truth and the IMU's true errors live in it
     saved = row.copy()
+    last = u.core.last  # the last decision's records hold the truth's errors and its sky flags
+    saved_last = last.copy()
     for fake in (nan_truth, other):
         fake[S_T] = f.truth[S_T]
         try:
@@ -433,12 +435,17 @@ def test_greedy_reads_the_estimate_and_never_the_truth():
             row["hist_true"] = np.nan
             row["imu_p"] = np.nan  # the true IMU errors
             row["imu_s"] = np.nan
+            for name in ("attitude_error_arcsec", "velocity_error_mps", "position_error_arcsec",
+                         "altitude_error_m", "horizontal_error_m", "nees_position", "nees_attitude"):
+                last[name] = np.nan
+            for name in ("in_sun", "in_moon", "low_elevation"):
+                last[name] = 1 - saved_last[name]
             with pytest.MonkeyPatch.context() as mp:
-                mp.setattr(u, "_last", None)  # the last record holds the truth errors
                 mp.setattr(u, "_history", {})
                 assert decide() == honest, "the greedy policy's choice moved with the truth"
         finally:
             f.batch.rows[0] = saved
+            last[...] = saved_last
     # and it does read the aircraft's own estimate: turn the navigator half round
     C_n_b = f.C_ins.T.copy()
     try:

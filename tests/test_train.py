@@ -273,7 +273,7 @@ def test_cli_train_parses_its_arguments():
     defaults = build_parser().parse_args(["train", "--algo", "ppo", "--env", SENSORS, "--scenario", "day-cruise",
                                           "--timesteps", "10"])
     assert (defaults.seed, defaults.n_envs, str(defaults.out), defaults.config, defaults.vec) == \
-        (0, 2, "agents/runs", None, "subproc")
+        (0, 8, "agents/runs", None, "native")
 
 
 @pytest.mark.parametrize("bad, says", [

@@ -12,14 +12,21 @@ ENV_IDS = {
     "hale_env/StarNavManoeuvre-v0": "hale_env.envs.star_nav:StarNavManoeuvreEnv",
     "hale_env/StarNavJoint-v0": "hale_env.envs.star_nav:StarNavJointEnv",
 }
+# the native vector environment of each id (gymnasium.make_vec(..., vectorization_mode="vector_entry_point"))
+VECTOR_ENTRY_POINTS = {
+    "hale_env/StarNav-v0": "hale_env.envs.vector:make_sensors_vec",
+    "hale_env/StarNavManoeuvre-v0": "hale_env.envs.vector:make_manoeuvre_vec",
+    "hale_env/StarNavJoint-v0": "hale_env.envs.vector:make_joint_vec",
+}
 
 
 def register_envs() -> None:
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in registry:
-            register(id=env_id, entry_point=entry_point, disable_env_checker=False)
+            register(id=env_id, entry_point=entry_point, vector_entry_point=VECTOR_ENTRY_POINTS[env_id],
+                     disable_env_checker=False)
 
 
 register_envs()
 
-__all__ = ["ENV_IDS", "register_envs"]
+__all__ = ["ENV_IDS", "VECTOR_ENTRY_POINTS", "register_envs"]

@@ -116,5 +116,18 @@ def action_type(family: str, n_sets: int) -> ActionType:
     return ACTION_TYPES[family](n_sets)
 
 
+
+def sample_allowed(space: spaces.Space, mask: np.ndarray, rng: np.random.Generator):
+    """A uniformly random action of ``space`` allowed by the flat ``mask`` (sb3-contrib's layout:
+    ``Discrete(n)``, n flags; ``MultiDiscrete``, each component's flags one after the other)."""
+    if isinstance(space, spaces.Discrete):
+        return int(rng.choice(np.flatnonzero(mask)))
+    out, k = [], 0
+    for n in space.nvec:
+        out.append(int(rng.choice(np.flatnonzero(mask[k:k + n]))))
+        k += int(n)
+    return np.array(out)
+
+
 __all__ = ["ActionType", "SensorActions", "ManoeuvreActions", "JointActions", "ACTION_TYPES", "ACTION_FAMILIES",
-           "MANOEUVRES", "N_MANOEUVRES", "HOLD_ROUTE", "action_type", "sensor_sets"]
+           "MANOEUVRES", "N_MANOEUVRES", "HOLD_ROUTE", "action_type", "sensor_sets", "sample_allowed"]

@@ -1,21 +1,25 @@
 """The observation of the environments: its layout element by element (:data:`OBSERVATION_LAYOUT`,
-from which the class docstring's table is generated) and :func:`observe`, which builds it from the
-aircraft's own view (:class:`hale_env.onboard.OnboardModel`), never the truth."""
+from which the class docstring's table is generated) and the numba kernels that build it from the
+aircraft's own view (:mod:`hale_env.onboard`), never the truth: :func:`observe_row` for one
+flight, :func:`observe_batch` for many in parallel; the single and the vector environments both
+call :func:`observe_batch`, so they give the same bits."""
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit, prange
 
-from .. import rotation as rot
 from ..earth import radii
-from ..flight import Flight, FlightRecord
 from ..nav.kalman import IDX_ATT, IDX_POS
-from ..onboard import OnboardModel
-from ..scenario import ScenarioConfig, route_command
+from ..onboard import (OnboardConsts, estimated_frames, magnitude_caps, predicted_counts, predicted_sky,
+                       sun_moon_estimated)
+from ..scenario import ScenarioConfig
 from ..sim.sensor_sky import SK_ELEVATION, SK_EXCLUDED, SK_MAG, SK_MOON_ANGLE, SK_SUN_ANGLE
 from ..sim.star_sensor import N_SENSORS, SENSOR_NAMES
+from ..sky.catalog import StarIndex
 from ..units import ARCSEC, DEG
 
 # (name, low, high, meaning)
@@ -60,6 +64,16 @@ N_OBS = len(OBSERVATION_LAYOUT)
 INDEX = {name: k for k, (name, *_rest) in enumerate(OBSERVATION_LAYOUT)}
 SENSOR_BLOCK = len(_GLOBAL)  # the first element of sensor I's block
 PER_SENSOR = {name: k for k, (name, *_rest) in enumerate(_PER_SENSOR)}
+N_PER_SENSOR = len(_PER_SENSOR)
+(I_TIME, I_SIN_HEADING, I_COS_HEADING, I_PITCH, I_ROLL, I_ALT, I_SIN_LAT, I_COS_LAT, I_SIG_N, I_SIG_E, I_SIG_PHI,
+ I_SUN_EL, I_MOON_EL, I_MOON_FRAC, I_ROUTE_HEADING, I_ROUTE_ALT) = (INDEX[name] for name in (
+    "time_fraction", "sin_heading", "cos_heading", "pitch_rad", "roll_rad", "altitude_offset", "sin_lat", "cos_lat",
+    "log10_sigma_north_m", "log10_sigma_east_m", "log10_sigma_phi_x_arcsec", "sun_elevation_rad",
+    "moon_elevation_rad", "moon_illuminated_fraction", "route_heading_offset_rad", "route_altitude_offset"))
+P_SUN, P_MOON, P_EL, P_MAG, P_EXCL, P_PRED, P_STARS, P_ON = (PER_SENSOR[name] for name in (
+    "sun_angle", "moon_angle", "elevation_rad", "limiting_magnitude", "excluded", "log1p_predicted_stars",
+    "stars_last", "on_last"))
+I_NIS, I_STAR_FRAC = INDEX["log1p_nis_last"], INDEX["star_update_fraction_last"]
 LOW = np.array([lo for _, lo, _, _ in OBSERVATION_LAYOUT], dtype=np.float32)
 HIGH = np.array([hi for _, _, hi, _ in OBSERVATION_LAYOUT], dtype=np.float32)
 
@@ -75,61 +89,192 @@ def layout_table(rows=OBSERVATION_LAYOUT) -> str:
     return "\n".join(lines)
 
 
-def observe(onboard: OnboardModel, flight: Flight, scenario: ScenarioConfig, start: dict,
-            last: FlightRecord | None) -> np.ndarray:
-    """The observation now: the estimate and its covariance, time, the sun and moon seen through the
-    estimated attitude and position, the route, per sensor the predicted sky and stars, and the
-    last interval's stars and innovations (``last``, None before the first step)."""
-    frames = onboard.frames(flight)
-    lat, h, C_n_b, C_i_b = frames.lat, frames.h, frames.C_n_b, frames.C_i_b
-    psi, theta, phi_r = rot.euler_from_C_n_b(C_n_b)
-    sun, moon, frac = onboard.sun_moon(flight, frames)
-    sky = onboard.sky(flight, frames=frames)
+class RouteTable(NamedTuple):
+    """The scenario's route and what the observation needs of the scenario, for the kernels."""
+
+    episode_s: float
+    leg_s: np.ndarray  # (k,) leg durations
+    leg_heading_deg: np.ndarray  # (k,) heading offsets from the drawn start heading
+    leg_altitude_m: np.ndarray  # (k,) altitude offsets from the drawn start altitude
+    repeat: bool
+
+
+def route_table(scenario: ScenarioConfig) -> RouteTable:
+    return RouteTable(float(scenario.episode_s), np.array([leg.duration_s for leg in scenario.route], dtype=float),
+                      np.array([leg.heading_offset_deg for leg in scenario.route], dtype=float),
+                      np.array([leg.altitude_offset_m for leg in scenario.route], dtype=float),
+                      bool(scenario.repeat_route))
+
+
+@njit(cache=True)
+def route_at(rt, t, start_heading_deg, start_altitude_m):
+    """The route's (heading_deg, altitude_m) at time t since the start (the legs from the drawn
+    start, repeated if the scenario says so): :func:`hale_env.scenario.route_command`'s rule."""
+    k = rt.leg_s.shape[0]
+    total = 0.0
+    for i in range(k):
+        total += rt.leg_s[i]
+    if rt.repeat:
+        t = np.fmod(t, total)
+    acc = 0.0
+    leg = k - 1
+    for i in range(k):
+        if t < acc + rt.leg_s[i]:
+            leg = i
+            break
+        acc += rt.leg_s[i]
+    return (start_heading_deg + rt.leg_heading_deg[leg]) % 360.0, start_altitude_m + rt.leg_altitude_m[leg]
+
+
+@njit(cache=True)
+def _wrap_pi(a):
+    return math.pi - (math.pi - a) % (2.0 * math.pi)
+
+
+@njit(cache=True)
+def observe_row(f, oc, rt, start_heading_deg, start_altitude_m, last, n_last, out, sky, counts):
+    """The observation of the flight in row ``f`` into ``out`` (N_OBS), the predicted sky into
+    ``sky`` (3, SK_SIZE) and the predicted stars into ``counts``: the estimate and its covariance,
+    time, the sun and moon seen through the estimated attitude and position, the route, per
+    sensor the predicted sky and stars, and the last interval's stars and innovations (the first
+    ``n_last`` rows of ``last``, none before the first step). Never the truth."""
+    C_n_b, C_i_b, C_i_n, T = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    zeta_i, sun, moon, caps = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    C_i_s = np.empty((3, 3, 3))
+    t, lat, lon, h, A = estimated_frames(f, C_n_b, C_i_b, zeta_i, C_i_n, T)
+    frac = sun_moon_estimated(f, oc.sky_on, t, lat, lon, h, A, sun, moon)
+    magnitude_caps(oc, t, caps)
+    predicted_sky(oc, C_i_b, zeta_i, sun, moon, frac, h, caps, C_i_s, sky)
+    predicted_counts(oc, C_i_b, sky, C_i_s, counts)
+    # the estimated Euler angles (rotation.euler_from_C_n_b)
+    theta = math.asin(min(1.0, max(-1.0, C_n_b[1, 2])))
+    phi_r = math.atan2(-C_n_b[0, 2], C_n_b[2, 2])
+    psi = math.atan2(C_n_b[1, 0], C_n_b[1, 1]) % (2.0 * math.pi)
     R_M, R_N = radii(lat)
     R_M, R_N = R_M + h, R_N + h
-    P = flight.P
-    G = INDEX
-    obs = np.zeros(N_OBS)
-    obs[G["time_fraction"]] = min(flight.time / scenario.episode_s, 1.0)
-    obs[G["sin_heading"]], obs[G["cos_heading"]] = math.sin(psi), math.cos(psi)
-    obs[G["pitch_rad"]], obs[G["roll_rad"]] = theta, phi_r
-    obs[G["altitude_offset"]] = (h - 15000.0) / 1000.0
-    obs[G["sin_lat"]], obs[G["cos_lat"]] = math.sin(lat), math.cos(lat)
-    obs[G["log10_sigma_north_m"]] = math.log10(max(math.sqrt(max(P[IDX_POS, IDX_POS], 0.0)) * R_M, 1e-3))
-    obs[G["log10_sigma_east_m"]] = math.log10(max(math.sqrt(max(P[IDX_POS + 1, IDX_POS + 1], 0.0)) * R_N * math.cos(lat), 1e-3))
-    for k, axis in enumerate("xyz"):
-        s = math.sqrt(max(P[IDX_ATT + k, IDX_ATT + k], 0.0)) / ARCSEC
-        obs[G[f"log10_sigma_phi_{axis}_arcsec"]] = math.log10(max(s, 1e-4))
-    up = frames.zeta_i
-    obs[G["sun_elevation_rad"]] = math.asin(float(np.clip(sun @ up, -1, 1))) if sun.any() else -math.pi / 2
-    obs[G["moon_elevation_rad"]] = math.asin(float(np.clip(moon @ up, -1, 1))) if moon.any() else -math.pi / 2
-    obs[G["moon_illuminated_fraction"]] = frac
-    route_heading, route_alt = route_command(scenario, flight.time, start)
-    obs[G["route_heading_offset_rad"]] = float(rot.wrap_pi(route_heading * DEG - psi))
-    obs[G["route_altitude_offset"]] = (route_alt - h) / 1000.0
-    predicted = onboard.predicted_stars(C_i_b, sky)
-    p = PER_SENSOR
-    for j in range(N_SENSORS):
-        base = SENSOR_BLOCK + j * len(_PER_SENSOR)
-        obs[base + p["sun_angle"]] = sky[j, SK_SUN_ANGLE] / math.pi
-        obs[base + p["moon_angle"]] = sky[j, SK_MOON_ANGLE] / math.pi
-        obs[base + p["elevation_rad"]] = sky[j, SK_ELEVATION]
-        obs[base + p["limiting_magnitude"]] = sky[j, SK_MAG]
-        obs[base + p["excluded"]] = sky[j, SK_EXCLUDED]
-        obs[base + p["log1p_predicted_stars"]] = math.log1p(float(predicted[j]))
-        if last is not None:
-            obs[base + p["stars_last"]] = float(last.stars[:, j].mean())
-            obs[base + p["on_last"]] = float(last.sensor_on[:, j].any())
-    if last is not None:
-        n_meas = max(int(last.measurements.sum()) + len(last), 1)
-        obs[G["log1p_nis_last"]] = math.log1p(float(last.nis.sum()) / n_meas)
-        obs[G["star_update_fraction_last"]] = float(np.mean(last.stars.sum(axis=1) > 0))
-    obs = obs.astype(np.float32)
-    if not np.all(np.isfinite(obs)):
-        raise FloatingPointError(f"non-finite observation elements: "
-                                 f"{[OBSERVATION_LAYOUT[k][0] for k in np.flatnonzero(~np.isfinite(obs))]}")
-    return obs
+    n = f.n_x
+    P = f.P
+    for k in range(out.shape[0]):
+        out[k] = 0.0
+    out[I_TIME] = min(t / rt.episode_s, 1.0)
+    out[I_SIN_HEADING], out[I_COS_HEADING] = math.sin(psi), math.cos(psi)
+    out[I_PITCH], out[I_ROLL] = theta, phi_r
+    out[I_ALT] = (h - 15000.0) / 1000.0
+    out[I_SIN_LAT], out[I_COS_LAT] = math.sin(lat), math.cos(lat)
+    out[I_SIG_N] = math.log10(max(math.sqrt(max(P[IDX_POS * n + IDX_POS], 0.0)) * R_M, 1e-3))
+    out[I_SIG_E] = math.log10(max(math.sqrt(max(P[(IDX_POS + 1) * n + IDX_POS + 1], 0.0)) * R_N * math.cos(lat), 1e-3))
+    for k in range(3):
+        s = math.sqrt(max(P[(IDX_ATT + k) * n + IDX_ATT + k], 0.0)) / ARCSEC
+        out[I_SIG_PHI + k] = math.log10(max(s, 1e-4))
+    has_sun = abs(sun[0]) + abs(sun[1]) + abs(sun[2]) > 0.0
+    has_moon = abs(moon[0]) + abs(moon[1]) + abs(moon[2]) > 0.0
+    su = sun[0] * zeta_i[0] + sun[1] * zeta_i[1] + sun[2] * zeta_i[2]
+    mu = moon[0] * zeta_i[0] + moon[1] * zeta_i[1] + moon[2] * zeta_i[2]
+    out[I_SUN_EL] = math.asin(min(1.0, max(-1.0, su))) if has_sun else -math.pi / 2
+    out[I_MOON_EL] = math.asin(min(1.0, max(-1.0, mu))) if has_moon else -math.pi / 2
+    out[I_MOON_FRAC] = frac
+    route_heading, route_alt = route_at(rt, t, start_heading_deg, start_altitude_m)
+    out[I_ROUTE_HEADING] = _wrap_pi(route_heading * DEG - psi)
+    out[I_ROUTE_ALT] = (route_alt - h) / 1000.0
+    for j in range(3):
+        base = SENSOR_BLOCK + j * N_PER_SENSOR
+        out[base + P_SUN] = sky[j, SK_SUN_ANGLE] / math.pi
+        out[base + P_MOON] = sky[j, SK_MOON_ANGLE] / math.pi
+        out[base + P_EL] = sky[j, SK_ELEVATION]
+        out[base + P_MAG] = sky[j, SK_MAG]
+        out[base + P_EXCL] = sky[j, SK_EXCLUDED]
+        out[base + P_PRED] = math.log1p(float(counts[j]))
+    if n_last > 0:
+        nis_sum = 0.0
+        meas = 0
+        with_stars = 0
+        for j in range(3):
+            total = 0
+            on = 0
+            for r in range(n_last):
+                total += last[r].stars[j]
+                if last[r].sensor_on[j] != 0:
+                    on = 1
+            base = SENSOR_BLOCK + j * N_PER_SENSOR
+            out[base + P_STARS] = total / n_last
+            out[base + P_ON] = float(on)
+        for r in range(n_last):
+            nis_sum += last[r].nis
+            meas += last[r].measurements
+            if last[r].stars[0] + last[r].stars[1] + last[r].stars[2] > 0:
+                with_stars += 1
+        out[I_NIS] = math.log1p(nis_sum / max(meas + n_last, 1))
+        out[I_STAR_FRAC] = with_stars / n_last
+
+
+@njit(cache=True, parallel=True, nogil=True)
+def observe_batch(rows, oc, rt, start_heading_deg, start_altitude_m, last, n_last, out, sky, counts):
+    """:func:`observe_row` for every flight of ``rows``, in parallel (``last`` (N, R) the records
+    of the last interval, ``n_last`` (N,) their rows)."""
+    (index, C_b_s, tan_half_fov, mag_limit, schedule, schedule_period_s, use_background, bg_params, excl_params,
+     sky_on) = oc
+    (u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start, band_height_rad) = index
+    (episode_s, leg_s, leg_heading_deg, leg_altitude_m, repeat) = rt
+    for i in prange(rows.shape[0]):
+        k = np.int64(i)
+        oci = OnboardConsts(StarIndex(u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start,
+                                      band_height_rad), C_b_s, tan_half_fov, mag_limit, schedule, schedule_period_s,
+                            use_background, bg_params, excl_params, sky_on)
+        rti = RouteTable(episode_s, leg_s, leg_heading_deg, leg_altitude_m, repeat)
+        observe_row(rows[k], oci, rti, start_heading_deg[k], start_altitude_m[k], last[k], n_last[k], out[k], sky[k],
+                    counts[k])
+
+
+@njit(cache=True, nogil=True)
+def observe_serial(rows, oc, rt, start_heading_deg, start_altitude_m, last, n_last, out, sky, counts):
+    """:func:`observe_batch` without threads (a batch of one: a process that has run no parallel
+    region stays safe to fork)."""
+    for i in range(rows.shape[0]):
+        observe_row(rows[i], oc, rt, start_heading_deg[i], start_altitude_m[i], last[i], n_last[i], out[i], sky[i],
+                    counts[i])
+
+
+@njit(cache=True)
+def sky_row(f, oc, sky):
+    """The predicted sky of row f's sensors now (the observation's, without the rest)."""
+    C_n_b, C_i_b, C_i_n, T = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
+    zeta_i, sun, moon, caps = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+    t, lat, lon, h, A = estimated_frames(f, C_n_b, C_i_b, zeta_i, C_i_n, T)
+    frac = sun_moon_estimated(f, oc.sky_on, t, lat, lon, h, A, sun, moon)
+    magnitude_caps(oc, t, caps)
+    predicted_sky(oc, C_i_b, zeta_i, sun, moon, frac, h, caps, np.empty((3, 3, 3)), sky)
+
+
+@njit(cache=True, nogil=True)
+def sky_serial(rows, oc, sky):
+    for i in range(rows.shape[0]):
+        sky_row(rows[i], oc, sky[i])
+
+
+@njit(cache=True, parallel=True, nogil=True)
+def sky_batch(rows, oc, sky):
+    """:func:`sky_row` of every flight, in parallel."""
+    (index, C_b_s, tan_half_fov, mag_limit, schedule, schedule_period_s, use_background, bg_params, excl_params,
+     sky_on) = oc
+    (u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start, band_height_rad) = index
+    for i in prange(rows.shape[0]):
+        k = np.int64(i)
+        oci = OnboardConsts(StarIndex(u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start,
+                                      band_height_rad), C_b_s, tan_half_fov, mag_limit, schedule, schedule_period_s,
+                            use_background, bg_params, excl_params, sky_on)
+        sky_row(rows[k], oci, sky[k])
+
+
+def check_finite(obs: np.ndarray) -> np.ndarray:
+    """The observation(s) as float32; FloatingPointError naming the non-finite elements."""
+    obs32 = obs.astype(np.float32)
+    bad = ~np.isfinite(obs32)
+    if bad.any():
+        names = sorted({OBSERVATION_LAYOUT[k][0] for k in np.flatnonzero(bad.reshape(-1, N_OBS).any(axis=0))})
+        raise FloatingPointError(f"non-finite observation elements: {names}")
+    return obs32
 
 
 __all__ = ["OBSERVATION_LAYOUT", "N_OBS", "INDEX", "LOW", "HIGH", "SENSOR_BLOCK", "PER_SENSOR", "layout_table",
-           "observe"]
+           "RouteTable", "route_table", "route_at", "observe_row", "observe_batch", "observe_serial", "sky_row",
+           "sky_serial", "sky_batch", "check_finite"]

@@ -6,11 +6,12 @@ One base class, three action families (:mod:`hale_env.envs.actions`):
 * ``hale_env/StarNavManoeuvre-v0`` which manoeuvre to fly (``Discrete``),
 * ``hale_env/StarNavJoint-v0``     both (``MultiDiscrete``).
 
-``step`` is a template: the action is decoded by the family (:meth:`StarNavEnv._apply`), the
-flight advances one decision interval, and :meth:`_costs`, :meth:`_reward`, :meth:`_terminated`,
-:meth:`_truncated` and :meth:`_info` read its record; the observation comes from
-:func:`hale_env.envs.observation.observe` and the aircraft's own sky model
-(:class:`hale_env.onboard.OnboardModel`).
+A single environment is :class:`~hale_env.envs.core.StarNavCore` with one flight, the native
+vector environment (:mod:`hale_env.envs.vector`) the same with N: ``step`` decodes the action by
+its family, flies one decision interval, and the core's template methods (``_costs``,
+``_reward``, ``_terminated``) read the record; the observation comes from
+:func:`hale_env.envs.observation.observe_row` and the aircraft's own sky model
+(:mod:`hale_env.onboard`).
 """
 
 from __future__ import annotations
@@ -24,16 +25,24 @@ from gymnasium import spaces
 
 from .. import rotation as rot
 from ..earth import OMEGA_IE
-from ..flight import Flight, FlightRecord, Guidance
-from ..onboard import Frames, OnboardModel
-from ..scenario import ScenarioConfig, draw_start, load_scenario, route_command
-from ..sim.sensor_sky import SK_EXCLUDED, SK_MAG
+from ..flight import Flight
+from ..onboard import Frames
+from ..scenario import ScenarioConfig, load_scenario
 from ..sim.star_sensor import N_SENSORS, StarSensors
 from ..sim.trajectory import S_EULER, S_POS
-from ..sky.ephemeris import compute_ephemeris
-from ..units import DEG
-from .actions import ACTION_FAMILIES, HOLD_ROUTE, MANOEUVRES, N_MANOEUVRES, action_type, sensor_sets
-from .observation import HIGH, LOW, N_OBS, OBSERVATION_LAYOUT, layout_table, observe
+from .actions import ACTION_FAMILIES, HOLD_ROUTE, MANOEUVRES, N_MANOEUVRES, sensor_sets
+from .core import StarNavCore
+from .observation import HIGH, LOW, N_OBS, OBSERVATION_LAYOUT, layout_table
+
+HISTORY_ROWS = 1440  # the decisions the rendered history shows (24 h at 60 s); older ones drop out
+
+
+def make_scenario(scenario: str | ScenarioConfig, overrides: dict[str, Any]) -> ScenarioConfig:
+    """The scenario of a name, a path or a config object, with the overrides applied."""
+    if isinstance(scenario, ScenarioConfig):
+        return scenario if not overrides else ScenarioConfig.from_dict(
+            {**scenario.model_dump(), **overrides}, source=f"scenario {scenario.name} with overrides")
+    return load_scenario(scenario, **overrides)
 
 
 class StarNavEnv(gym.Env):
@@ -136,79 +145,50 @@ class StarNavEnv(gym.Env):
             raise ValueError(f"unknown action_family {action_family!r}; known: {', '.join(ACTION_FAMILIES)}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"unknown render_mode {render_mode!r}; known: {', '.join(self.metadata['render_modes'])}")
-        if isinstance(scenario, ScenarioConfig):
-            self.scenario = scenario if not overrides else ScenarioConfig.from_dict(
-                {**scenario.model_dump(), **overrides}, source=f"scenario {scenario.name} with overrides")
-        else:
-            self.scenario = load_scenario(scenario, **overrides)
-        sc = self.scenario
+        self.scenario = make_scenario(scenario, overrides)
         self.action_family = action_family
         self.render_mode = render_mode
-        self.sensor_sets = sensor_sets(sc.max_active_sensors)
-        self.actions = action_type(action_family, len(self.sensor_sets))
+        self.core = StarNavCore(self.scenario, action_family, n=1)
+        self.sensor_sets = self.core.sensor_sets
+        self.actions = self.core.actions
         self.action_space = self.actions.space
         self.observation_space = spaces.Box(LOW.copy(), HIGH.copy(), dtype=np.float32)
-        self._sensors = StarSensors(sc.flight.sensors, epoch_jyear=sc.flight.catalog_epoch_jyear)
-        self.onboard = OnboardModel(sc.flight, self._sensors, sc.magnitude_schedule, sc.schedule_period_s)
+        self.onboard = self.core.onboard
+        self._sensors = self.core.sensors
         self.flight: Flight | None = None
-        self.ephemeris = None
         self._renderer = None
         self._history: dict[str, list] = {}
+        self._last_out: dict | None = None
 
     # --- gymnasium API ------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        sc = self.scenario
-        episode_seed = int(self.np_random.integers(0, 2**63 - 1))
-        s_start, s_flight = np.random.SeedSequence(episode_seed).spawn(2)
-        self.start = draw_start(sc, np.random.default_rng(s_start))
-        plan = {"lat_deg": self.start["lat_deg"], "lon_deg": self.start["lon_deg"],
-                "heading_deg": self.start["heading_deg"], "h_m": self.start["altitude_m"]}
-        flight_cfg = sc.flight.model_copy(update={"plan": sc.flight.plan.model_copy(update=plan)})
-        self.ephemeris = (compute_ephemeris(self.start["utc"], sc.episode_s + sc.decision_interval_s,
-                                            step_s=min(60.0, sc.decision_interval_s))
-                          if sc.sky == "real" else None)
-        self.flight = Flight(flight_cfg, seed=int(s_flight.generate_state(1)[0]), sensors=self._sensors,
-                             ephemeris=self.ephemeris, keep_history=False)
-        self.steps = 0
-        self._alt_cmd = self.start["altitude_m"]
-        self._route_alt_offset = 0.0
-        self._last: FlightRecord | None = None
-        self._history = {"t": [], "error": [], "stars": [], "cost": [], "active": []}
-        return self._observation(), self._info_reset()
+        self.core.reset_flight(0, self.np_random)
+        self.flight = Flight.view(self.core.batch, 0)
+        self._history = {k: [] for k in ("t", "error", "stars", "cost", "active")}
+        self._last_out = None
+        return self._observation(), self.core.info_reset(0)
 
     def step(self, action):
         if self.flight is None:
             raise RuntimeError("call reset() before step()")
-        record, sensor_index, manoeuvre, active = self._apply(action)
-        self._last = record
-        self.steps += 1
-        costs = self._costs(record)
-        reward = self._reward(record, costs)
-        diverged, envelope = self._terminated(record, reward)
-        terminated = bool(diverged or envelope)
-        truncated = self._truncated(terminated)
-        self._remember(record, costs, active)
-        info = self._info(record, costs, sensor_index, manoeuvre, active, diverged, envelope)
+        out = self.core.step([action], np.ones(1, dtype=bool))
+        self._last_out = out
+        info = self.core.info(0, out)
+        self._remember(info)
         if self.render_mode == "human":
             self.render()
-        return self._observation(), float(reward), terminated, truncated, info
+        return (self._observation(), float(out["reward"][0]), bool(out["terminated"][0]), bool(out["truncated"][0]),
+                info)
 
     def action_masks(self) -> np.ndarray:
-        """Allowed actions now (True = allowed), the sb3-contrib convention."""
+        """Allowed actions now (True = allowed), the sb3-contrib convention: the sensor sets
+        with no sensor predicted inside an exclusion zone (all sets if every one has), climb and
+        descend inside the altitude envelope."""
         if self.flight is None:
             raise RuntimeError("call reset() before action_masks()")
-        excluded = self._predicted_sky()[:, SK_EXCLUDED] > 0.5
-        set_mask = np.array([not any(a and e for a, e in zip(s, excluded)) for s in self.sensor_sets])
-        if not set_mask.any():
-            set_mask[:] = True
-        h = float(self.flight.pos_ins[2])
-        step = self.scenario.manoeuvre.altitude_step_m
-        man_mask = np.ones(N_MANOEUVRES, dtype=bool)
-        man_mask[MANOEUVRES.index("climb")] = self._alt_cmd + step <= self.scenario.altitude_max_m and h < self.scenario.altitude_max_m
-        man_mask[MANOEUVRES.index("descend")] = self._alt_cmd - step >= self.scenario.altitude_min_m and h > self.scenario.altitude_min_m
-        return self.actions.mask(set_mask, man_mask)
+        return self.core.action_masks()[0]
 
     def render(self):
         if self.render_mode is None:
@@ -234,98 +214,42 @@ class StarNavEnv(gym.Env):
         d["_renderer"] = None  # matplotlib's canvas does not copy; it is drawn again on demand
         return d
 
-    # --- the step's template ---------------------------------------------------------------------
+    # --- save and restore ------------------------------------------------------------------------
 
-    def _apply(self, action) -> tuple[FlightRecord, int, int, tuple[bool, bool, bool]]:
-        """Decode the action (the family validates it), choose the sensors and the guidance, fly one
-        decision interval; (record, sensor set index, manoeuvre index, sensors on)."""
-        sensor_index, manoeuvre = self.actions.decode(action)
-        sc = self.scenario
-        if sensor_index is None:
-            active = self._rule_sensors()
-            sensor_index = self.sensor_sets.index(active)
-        else:
-            active = self.sensor_sets[sensor_index]
-        guidance = self._guidance(manoeuvre)
-        mag_cap = None
-        if sc.magnitude_schedule is not None:
-            mag_cap = sc.magnitude_schedule[self.onboard.schedule_index(self.flight.time)]
-        record = self.flight.advance(sc.decision_interval_s, active_sensors=active, mag_limit=mag_cap,
-                                     guidance=guidance)
-        return record, sensor_index, manoeuvre, active
+    def get_state(self) -> dict[str, Any]:
+        """The episode's state: the flight's row and random streams, the environment's
+        per-episode values and its generator (small and picklable). :meth:`set_state` puts it
+        back; the continuation is bit-identical."""
+        if self.flight is None:
+            raise RuntimeError("call reset() before get_state()")
+        return {"core": self.core.get_state(0), "history": {k: list(v) for k, v in self._history.items()}}
 
-    def _costs(self, record: FlightRecord) -> dict[str, float]:
-        """The Safety-Gymnasium style costs of the interval: sensor-fractions of the interval spent
-        running inside the sun's, the moon's and the horizon's zones; ``cost`` sums sun and moon."""
-        on = record.sensor_on
-        cost_sun = float(np.mean(np.sum(on & record.in_sun, axis=1)))
-        cost_moon = float(np.mean(np.sum(on & record.in_moon, axis=1)))
-        cost_horizon = float(np.mean(np.sum(on & record.low_elevation, axis=1)))
-        return {"cost_sun": cost_sun, "cost_moon": cost_moon, "cost_horizon": cost_horizon,
-                "cost": cost_sun + cost_moon}
-
-    def _reward(self, record: FlightRecord, costs: dict[str, float]) -> float:
-        """-(position_weight * mean horizontal error in km + attitude_weight * RMS attitude error
-        in arcsec + cost_weight * cost) over the interval (``scenario.reward``)."""
-        mean_err_km = float(np.mean(record.horizontal_error_m)) / 1000.0
-        att_rms = float(np.sqrt(np.mean(np.sum(record.attitude_error_arcsec**2, axis=1))))
-        w = self.scenario.reward
-        return -(w.position_weight * mean_err_km + w.attitude_weight * att_rms + w.cost_weight * costs["cost"])
-
-    def _terminated(self, record: FlightRecord, reward: float) -> tuple[bool, bool]:
-        """(diverged, envelope broken): the true horizontal error past ``divergence_m`` or a
-        non-finite reward; the truth outside the altitude envelope (100 m margin) or past 80 deg
-        of latitude."""
-        sc = self.scenario
-        truth = self.flight.truth
-        h_true = float(truth[S_POS + 2])
-        diverged = float(record.horizontal_error_m.max()) > sc.divergence_m or not np.isfinite(reward)
-        envelope = not (sc.altitude_min_m - 100.0 <= h_true <= sc.altitude_max_m + 100.0) or abs(truth[S_POS]) > 80 * DEG
-        return bool(diverged), bool(envelope)
-
-    def _truncated(self, terminated: bool) -> bool:
-        return bool(not terminated and self.steps >= self.scenario.n_steps)
-
-    def _remember(self, record: FlightRecord, costs: dict[str, float], active) -> None:
-        """What the renderer's history shows."""
-        self._history["t"].append(self.flight.time)
-        self._history["error"].append(float(record.horizontal_error_m[-1]))
-        self._history["stars"].append(record.stars.mean(axis=0))
-        self._history["cost"].append(costs["cost"])
-        self._history["active"].append(np.array(active))
-
-    def _info(self, record: FlightRecord, costs: dict[str, float], sensor_index: int, manoeuvre: int, active,
-              diverged: bool, envelope: bool) -> dict[str, Any]:
-        att_rms = float(np.sqrt(np.mean(np.sum(record.attitude_error_arcsec**2, axis=1))))
-        return {
-            "time_s": self.flight.time,
-            "horizontal_error_m": float(record.horizontal_error_m[-1]),
-            "mean_horizontal_error_m": float(np.mean(record.horizontal_error_m)),
-            "attitude_error_arcsec": record.attitude_error_arcsec[-1].copy(),
-            "attitude_rms_arcsec": att_rms,
-            "velocity_error_mps": record.velocity_error_mps[-1].copy(),
-            "altitude_error_m": float(record.altitude_error_m[-1]),
-            "stars_per_sensor": record.stars.mean(axis=0),
-            "active_sensors": np.array(active, dtype=bool),
-            "sensor_set": int(sensor_index),
-            "manoeuvre": MANOEUVRES[manoeuvre],
-            "limiting_magnitude": record.limiting_magnitude.mean(axis=0),
-            "in_sun": record.in_sun.any(axis=0),
-            "in_moon": record.in_moon.any(axis=0),
-            "cost_sun": costs["cost_sun"],
-            "cost_moon": costs["cost_moon"],
-            "cost_horizon": costs["cost_horizon"],
-            "cost": costs["cost"],
-            "diverged": bool(diverged),
-            "envelope_broken": bool(envelope),
-        }
-
-    def _info_reset(self) -> dict:
-        return {"time_s": 0.0, "start_utc": self.start["utc"].isoformat(), "lat_deg": self.start["lat_deg"],
-                "lon_deg": self.start["lon_deg"], "heading_deg": self.start["heading_deg"],
-                "cost_sun": 0.0, "cost_moon": 0.0, "cost": 0.0}
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Put back what :meth:`get_state` returned (from this environment or a copy of it)."""
+        self.core.set_state(0, state["core"], self.np_random)
+        self.flight = Flight.view(self.core.batch, 0)
+        self._history = {k: list(v) for k, v in state["history"].items()}
+        self._last_out = None
 
     # --- the aircraft's own view (for hand-written policies: never the truth) ----------------------
+
+    @property
+    def steps(self) -> int:
+        """Decisions taken in this episode."""
+        return int(self.core.steps[0])
+
+    @property
+    def start(self) -> dict:
+        """The episode's drawn start (utc, lat_deg, lon_deg, heading_deg, altitude_m)."""
+        return self.core.starts[0]
+
+    @property
+    def ephemeris(self):
+        return None if self.flight is None else self.flight.ephemeris
+
+    @ephemeris.setter
+    def ephemeris(self, ephemeris) -> None:
+        self.flight.ephemeris = ephemeris
 
     def predicted_sky(self) -> np.ndarray:
         """Per sensor, from the navigator's estimate and the ephemeris (never the truth): columns of
@@ -339,7 +263,7 @@ class StarNavEnv(gym.Env):
         """The navigator's estimated frames now (:meth:`hale_env.onboard.OnboardModel.frames`)."""
         if self.flight is None:
             raise RuntimeError("call reset() first")
-        return self.onboard.frames(self.flight)
+        return self.onboard.frames(self.flight.row)
 
     def estimated_attitude(self) -> tuple[np.ndarray, np.ndarray, float]:
         """(C_i_b, zeta_i, h): the estimated inertial attitude, zenith and altitude."""
@@ -349,11 +273,10 @@ class StarNavEnv(gym.Env):
     def predicted_stars(self) -> np.ndarray:
         """Per sensor, the catalogue stars the aircraft's own sky model predicts in the field now:
         at the estimated attitude, brighter than the predicted limiting magnitude
-        (``predicted_sky()[:, SK_MAG]``), 0 for a sensor predicted excluded
-        (:meth:`hale_env.sim.star_sensor.StarSensors.predicted_counts`). Never the truth."""
+        (``predicted_sky()[:, SK_MAG]``), 0 for a sensor predicted excluded. Never the truth."""
         if self.flight is None:
             raise RuntimeError("call reset() first")
-        return self.onboard.predicted_stars(self.onboard.frames(self.flight).C_i_b, self._predicted_sky())
+        return self.onboard.predicted_stars(self.estimated_frames().C_i_b, self._predicted_sky())
 
     @property
     def star_sensors(self) -> StarSensors:
@@ -362,46 +285,31 @@ class StarNavEnv(gym.Env):
 
     # --- helpers -------------------------------------------------------------------------------
 
-    def _route(self) -> tuple[float, float]:
-        return route_command(self.scenario, self.flight.time, self.start)
-
-    def _guidance(self, manoeuvre: int) -> Guidance:
-        m = self.scenario.manoeuvre
-        route_heading, route_alt = self._route()
-        name = MANOEUVRES[manoeuvre]
-        heading, weave = route_heading, 0.0
-        if name == "hold_route":
-            self._route_alt_offset = 0.0
-        elif name == "offset_left":
-            heading = route_heading - m.heading_offset_deg
-        elif name == "offset_right":
-            heading = route_heading + m.heading_offset_deg
-        elif name == "weave":
-            weave = m.weave_amplitude_deg
-        elif name == "climb":
-            self._route_alt_offset += m.altitude_step_m
-        elif name == "descend":
-            self._route_alt_offset -= m.altitude_step_m
-        sc = self.scenario
-        self._alt_cmd = float(np.clip(route_alt + self._route_alt_offset, sc.altitude_min_m, sc.altitude_max_m))
-        self._route_alt_offset = self._alt_cmd - route_alt
-        return Guidance(heading_deg=heading, altitude_m=self._alt_cmd, weave_amplitude_deg=weave,
-                        weave_period_s=m.weave_period_s, weave_t0_s=0.0, bank_max_deg=m.bank_max_deg,
-                        pitch_max_deg=m.pitch_max_deg, roll_rate_deg_s=m.roll_rate_deg_s,
-                        pitch_rate_deg_s=m.pitch_rate_deg_s)
-
-    def _rule_sensors(self) -> tuple[bool, bool, bool]:
-        sky = self._predicted_sky()
-        order = sorted(range(N_SENSORS), key=lambda j: (sky[j, SK_EXCLUDED], -sky[j, SK_MAG], j))
-        chosen = set(order[: self.scenario.max_active_sensors])
-        return tuple(j in chosen for j in range(N_SENSORS))
-
     def _predicted_sky(self) -> np.ndarray:
-        """The sensors' sky from the aircraft's own estimate (sensor_sky_kernel columns)."""
-        return self.onboard.sky(self.flight)
+        return self.core.predicted_sky()[0]
 
     def _observation(self) -> np.ndarray:
-        return observe(self.onboard, self.flight, self.scenario, self.start, self._last)
+        return self.core.observations()[0][0]
+
+    @property
+    def _last(self):
+        """The last interval's record (None before the first step)."""
+        from ..flight import FlightRecord
+
+        n = int(self.core.n_last[0])
+        return None if n == 0 else FlightRecord(self.core.last[0, :n])
+
+    def _remember(self, info: dict) -> None:
+        """What the renderer's history shows (its last HISTORY_ROWS decisions)."""
+        h = self._history
+        h["t"].append(info["time_s"])
+        h["error"].append(info["horizontal_error_m"])
+        h["stars"].append(np.asarray(info["stars_per_sensor"]))
+        h["cost"].append(info["cost"])
+        h["active"].append(np.asarray(info["active_sensors"]))
+        if len(h["t"]) > HISTORY_ROWS:
+            for v in h.values():
+                del v[0]
 
     def _render_state(self):
         from .render import RenderState

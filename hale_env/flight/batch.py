@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from typing import Any, Sequence
 
+import numba
 import numpy as np
 from numba.typed import List as TypedList
 
@@ -28,7 +29,7 @@ from ..sim.imu import draw_imu
 from ..sim.star_sensor import N_SENSORS, StarSensors
 from ..sim.trajectory import S_EULER, S_POS, S_T, S_VEL, segment_table, truth_init
 from ..sky.background import params as background_params
-from ..sky.ephemeris import Ephemeris
+from ..sky.ephemeris import Ephemeris, EphemerisStream
 from ..strapdown import init_history
 from ..units import ARCSEC, DEG
 from .config import FlightConfig, filter_imu_model
@@ -37,7 +38,7 @@ from .record import RECORD_DTYPE, FlightRecord
 from .state import EPH_WINDOW, FLIGHT_DTYPE, WORK_DTYPE, FlightConsts
 
 
-def make_consts(cfg: FlightConfig, sensors: StarSensors, sky_on: bool) -> FlightConsts:
+def make_consts(cfg: FlightConfig, sensors: StarSensors, sky_on: bool, check_every_update: bool = True) -> FlightConsts:
     """The constants of a batch of flights of ``cfg`` with ``sensors``."""
     dt = cfg.imu.dt
     steps = cfg.navigator.update_interval_s / dt
@@ -57,7 +58,8 @@ def make_consts(cfg: FlightConfig, sensors: StarSensors, sky_on: bool) -> Flight
         nav_model=MODEL_CODE[n.model], star_r2=float(star_sigma(cfg.navigator, cfg.sensors.noise_arcsec) ** 2),
         sigma_alt=float(cfg.altimeter.noise_m), bias_alt=float(cfg.altimeter.bias_m), alt_r2=float(alt_sigma ** 2),
         q_vertical=float(cfg.navigator.vertical_accel_psd), index=sensors.index, C_b_s=sensors.C_b_s,
-        tan_half_fov=sensors.tan_half_fov, sigma_star=float(sensors.sigma))
+        tan_half_fov=sensors.tan_half_fov, sigma_star=float(sensors.sigma),
+        check_every_update=bool(check_every_update))
 
 
 class FlightBatch:
@@ -70,7 +72,7 @@ class FlightBatch:
     """
 
     def __init__(self, config: FlightConfig | None = None, n: int = 1, sensors: StarSensors | None = None,
-                 sky: bool = False, parallel: bool = True):
+                 sky: bool = False, parallel: bool = True, check_every_update: bool = True):
         self.config = cfg = config or FlightConfig()
         if cfg.sky_model == "background" and not sky:
             raise ValueError("sky_model = 'background' needs an ephemeris (hale_env.sky.ephemeris.compute_ephemeris)")
@@ -81,7 +83,11 @@ class FlightBatch:
             raise ValueError("the StarSensors passed in were built from another StarSensorConfig")
         self.sky = bool(sky)
         self.parallel = bool(parallel)  # threads over flights (numba's NUMBA_NUM_THREADS) when n > 1
-        self.consts = make_consts(cfg, self.sensors, self.sky)
+        # the record's covariance_ok: the full positive-definiteness test on every row, or (False,
+        # as the environments fly) on the last row of each advance() and the O(n^2) symmetry and
+        # diagonal test on the others
+        self.check_every_update = bool(check_every_update)
+        self.consts = make_consts(cfg, self.sensors, self.sky, self.check_every_update)
         self.dt = cfg.imu.dt
         self.update_every = self.consts.update_every
         self.imu_model = filter_imu_model(cfg.imu)
@@ -91,14 +97,14 @@ class FlightBatch:
         self._work = np.zeros(self.n, WORK_DTYPE)
         self._work["cache_n"] = -1  # the sensors' candidate caches start empty
         self.seeds = [None] * self.n
-        self.ephemerides: list[Ephemeris | None] = [None] * self.n
+        self.ephemerides: list[Ephemeris | EphemerisStream | None] = [None] * self.n
         self._eph_first = np.zeros(self.n, dtype=np.int64)  # sample index of each window's first entry
         self._gens = [[None] * self.n for _ in range(3)]  # imu, star, altimeter Generators
         self._typed = None
 
     # --- starting a flight ----------------------------------------------------------------------
 
-    def start(self, i: int, seed: int, start: dict | None = None, ephemeris: Ephemeris | None = None) -> None:
+    def start(self, i: int, seed: int, start: dict | None = None, ephemeris: Ephemeris | EphemerisStream | None = None) -> None:
         """(Re)start flight ``i`` at t = 0 from ``seed``: its four random streams, the truth at its
         start (``start``: lat_deg, lon_deg, h_m, heading_deg, default the plan's), its IMU's
         drawn errors, the INS with the initial errors of Sec. 5.3.1 and the filter's P0; with
@@ -163,16 +169,13 @@ class FlightBatch:
 
     def _fill_window(self, i: int, first: int) -> None:
         eph = self.ephemerides[i]
-        m = min(EPH_WINDOW, eph.t_s.shape[0] - first)
+        m = min(EPH_WINDOW, eph.n_samples - first)
         row = self.rows[i]
         row["eph_n"] = m
-        row["eph_t"][:m] = eph.t_s[first:first + m]
-        row["eph_sun"][:m] = eph.sun_i[first:first + m]
-        row["eph_moon"][:m] = eph.moon_r_i[first:first + m]
-        row["eph_frac"][:m] = eph.moon_illuminated_fraction[first:first + m]
+        row["eph_t"][:m], row["eph_sun"][:m], row["eph_moon"][:m], row["eph_frac"][:m] = eph.window(first, m)
         self._eph_first[i] = first
 
-    def set_ephemeris(self, i: int, ephemeris: Ephemeris) -> None:
+    def set_ephemeris(self, i: int, ephemeris: Ephemeris | EphemerisStream) -> None:
         """Fly flight i under another sky from now on (the same table layout: tests and what-ifs);
         the Earth rotation angle at t0 stays the flight's."""
         if not self.sky:
@@ -185,7 +188,7 @@ class FlightBatch:
         eph = self.ephemerides[i]
         if eph is None:
             return
-        step, n = eph.step_s, eph.t_s.shape[0]
+        step, n = eph.step_s, eph.n_samples
         need_lo = max(0, int(math.floor(t0 / step)) - 1)
         need_hi = min(n - 1, int(math.ceil(t1 / step)) + 1)
         if need_hi - need_lo + 1 > EPH_WINDOW:
@@ -211,15 +214,19 @@ class FlightBatch:
         return int(round(n_steps))
 
     def advance(self, seconds: float, active: np.ndarray | None = None, mag_limit: np.ndarray | None = None,
-                guidance: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Fly every flight ``seconds`` more (a whole number of IMU periods). ``active`` (N, 3)
-        bool: the sensors on (default all); ``mag_limit`` (N, 3): caps of the limiting magnitude
-        (default the sensors' own); ``guidance`` (N, G_SIZE) autopilot vectors
-        (:meth:`hale_env.sim.autopilot.Guidance.vector`), or None to fly the plan's segments.
+                guidance: np.ndarray | None = None, which: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Fly every flight (or those ``which`` (N,) bool selects) ``seconds`` more (a whole
+        number of IMU periods). ``active`` (N, 3) bool: the sensors on (default all);
+        ``mag_limit`` (N, 3): caps of the limiting magnitude (default the sensors' own);
+        ``guidance`` (N, G_SIZE) autopilot vectors (:meth:`hale_env.sim.autopilot.Guidance.vector`),
+        or None to fly the plan's segments.
 
-        Returns (records (N, rows) of RECORD_DTYPE, rows written (N,))."""
+        Returns (records (N, rows) of RECORD_DTYPE, rows written (N,), 0 for a flight left alone)."""
         n_steps = self.steps_for(seconds)
         N = self.n
+        run = np.ones(N, dtype=np.uint8) if which is None else np.asarray(which, dtype=np.uint8)
+        if run.shape != (N,):
+            raise ValueError(f"which must be {N} booleans, got shape {run.shape}")
         act = np.ones((N, N_SENSORS), dtype=np.bool_) if active is None else np.asarray(active, dtype=np.bool_)
         if act.shape != (N, N_SENSORS):
             raise ValueError(f"active must be ({N}, {N_SENSORS}) booleans (sensors I, II, III per flight), "
@@ -230,26 +237,34 @@ class FlightBatch:
             raise ValueError(f"mag_limit {mag_limit!r} must be finite and no fainter than the catalogue's cut "
                              f"{self.sensors.catalog.mag_limit}")
         rows = self.rows
-        rows["cmd_active"] = act
-        rows["cmd_mag"] = mags
+        sel = run.astype(bool)
+        rows["cmd_active"][sel] = act[sel]
+        rows["cmd_mag"][sel] = mags[sel]
         if guidance is None:
-            rows["cmd_guide_mode"] = 0
-            rows["cmd_guide"] = 0.0
+            rows["cmd_guide_mode"][sel] = 0
+            rows["cmd_guide"][sel] = 0.0
         else:
             g = np.asarray(guidance, dtype=float)
             if g.shape != (N, G_SIZE):
                 raise ValueError(f"guidance must be ({N}, {G_SIZE}) autopilot vectors, got shape {g.shape}")
-            rows["cmd_guide_mode"] = 1
-            rows["cmd_guide"] = g
-        for i in range(N):
+            rows["cmd_guide_mode"][sel] = 1
+            rows["cmd_guide"][sel] = g[sel]
+        for i in np.flatnonzero(sel):
             t = float(rows[i]["truth"][S_T])
             self._cover(i, t, t + seconds)
         n_rows = int(np.max((rows["sub_step"] + n_steps) // self.update_every))
         records = np.zeros((N, n_rows), RECORD_DTYPE)
         written = np.zeros(N, dtype=np.int64)
         rng_imu, rng_star, rng_alt = self._typed_lists()
-        kernel = advance_batch if (self.parallel and N > 1) else advance_serial
-        kernel(rows, self._work, records, self.consts, n_steps, rng_imu, rng_star, rng_alt, written)
+        if self.parallel and N > 1:
+            # one flight per chunk, taken by whichever thread is free (flights differ in cost)
+            previous = numba.set_parallel_chunksize(1)
+            try:
+                advance_batch(rows, self._work, records, self.consts, n_steps, rng_imu, rng_star, rng_alt, run, written)
+            finally:
+                numba.set_parallel_chunksize(previous)
+        else:
+            advance_serial(rows, self._work, records, self.consts, n_steps, rng_imu, rng_star, rng_alt, run, written)
         return records, written
 
     # --- state --------------------------------------------------------------------------------------
@@ -285,7 +300,8 @@ class FlightBatch:
 
 
 class Flight:
-    """One seeded flight of the paper's navigator (layer 5): a :class:`FlightBatch` of one.
+    """One seeded flight of the paper's navigator (layer 5): a :class:`FlightBatch` of one, or a
+    view of one row of a batch (:meth:`view`).
 
     Parameters
     ----------
@@ -306,64 +322,73 @@ class Flight:
     """
 
     def __init__(self, config: FlightConfig | None = None, seed: int = 0, sensors: StarSensors | None = None,
-                 ephemeris: Ephemeris | None = None, keep_history: bool = True):
+                 ephemeris: Ephemeris | EphemerisStream | None = None, keep_history: bool = True):
         cfg = config or FlightConfig()
         if cfg.sky_model == "background" and ephemeris is None:
             raise ValueError("sky_model = 'background' needs an ephemeris (hale_env.sky.ephemeris.compute_ephemeris)")
         self.batch = FlightBatch(cfg, 1, sensors=sensors, sky=ephemeris is not None)
         self.batch.start(0, seed, ephemeris=ephemeris)
+        self.i = 0
         self.keep_history = keep_history
         self._records: list[FlightRecord] = []
+
+    @classmethod
+    def view(cls, batch: FlightBatch, i: int) -> "Flight":
+        """Flight ``i`` of ``batch`` as a Flight (its state is the batch's row; advance() flies
+        that flight alone)."""
+        obj = cls.__new__(cls)
+        obj.batch, obj.i, obj.keep_history, obj._records = batch, int(i), False, []
+        return obj
 
     # the configuration and the parts a user reads (views into the flight's row)
     config = property(lambda self: self.batch.config)
     sensors = property(lambda self: self.batch.sensors)
-    seed = property(lambda self: self.batch.seeds[0])
-    @property
-    def ephemeris(self) -> Ephemeris | None:
-        return self.batch.ephemerides[0]
-
-    @ephemeris.setter
-    def ephemeris(self, ephemeris: Ephemeris) -> None:
-        self.batch.set_ephemeris(0, ephemeris)
-
+    seed = property(lambda self: self.batch.seeds[self.i])
     dt = property(lambda self: self.batch.dt)
     update_every = property(lambda self: self.batch.update_every)
     mode = property(lambda self: self.batch.config.navigator.mode)
     imu_model = property(lambda self: self.batch.imu_model)
-    row = property(lambda self: self.batch.rows[0])
-    truth = property(lambda self: self.batch.rows[0]["truth"], doc="the truth state (trajectory.S_* layout)")
-    C_ins = property(lambda self: self.batch.rows[0]["C_ins"], doc="the INS attitude C_b^n")
-    vel_ins = property(lambda self: self.batch.rows[0]["vel_ins"], doc="the INS velocity, E-N-U, m/s")
-    pos_ins = property(lambda self: self.batch.rows[0]["pos_ins"], doc="the INS position (lat, lon, h)")
-    bias_hat = property(lambda self: self.batch.rows[0]["bias_hat"], doc="the INS's bias compensation")
-    imu_params = property(lambda self: self.batch.rows[0]["imu_p"], doc="the IMU's drawn errors (sim.imu.P_*)")
-    imu_state = property(lambda self: self.batch.rows[0]["imu_s"], doc="the IMU's wandering biases (sim.imu.S_*)")
-    A0 = property(lambda self: float(self.batch.rows[0]["A0"]), doc="the Earth rotation angle at t0, rad")
+    row = property(lambda self: self.batch.rows[self.i], doc="the flight's state (FLIGHT_DTYPE)")
+    truth = property(lambda self: self.batch.rows[self.i]["truth"], doc="the truth state (trajectory.S_* layout)")
+    C_ins = property(lambda self: self.batch.rows[self.i]["C_ins"], doc="the INS attitude C_b^n")
+    vel_ins = property(lambda self: self.batch.rows[self.i]["vel_ins"], doc="the INS velocity, E-N-U, m/s")
+    pos_ins = property(lambda self: self.batch.rows[self.i]["pos_ins"], doc="the INS position (lat, lon, h)")
+    bias_hat = property(lambda self: self.batch.rows[self.i]["bias_hat"], doc="the INS's bias compensation")
+    imu_params = property(lambda self: self.batch.rows[self.i]["imu_p"], doc="the IMU's drawn errors (sim.imu.P_*)")
+    imu_state = property(lambda self: self.batch.rows[self.i]["imu_s"], doc="the IMU's wandering biases (sim.imu.S_*)")
+    A0 = property(lambda self: float(self.batch.rows[self.i]["A0"]), doc="the Earth rotation angle at t0, rad")
+
+    @property
+    def ephemeris(self) -> Ephemeris | EphemerisStream | None:
+        return self.batch.ephemerides[self.i]
+
+    @ephemeris.setter
+    def ephemeris(self, ephemeris: Ephemeris | EphemerisStream) -> None:
+        self.batch.set_ephemeris(self.i, ephemeris)
 
     @property
     def x(self) -> np.ndarray:
-        n = int(self.batch.rows[0]["n_x"])
-        return self.batch.rows[0]["x"][:n]
+        n = int(self.row["n_x"])
+        return self.row["x"][:n]
 
     @property
     def P(self) -> np.ndarray:
         """The filter's covariance (n_x, n_x), a view into the flight's row."""
-        n = int(self.batch.rows[0]["n_x"])
-        return self.batch.rows[0]["P"][:n * n].reshape(n, n)
+        n = int(self.row["n_x"])
+        return self.row["P"][:n * n].reshape(n, n)
 
     @property
     def _rng_imu(self) -> np.random.Generator:
-        return self.batch._gens[0][0]
+        return self.batch._gens[0][self.i]
 
     @property
     def _rng_alt(self) -> np.random.Generator:
-        return self.batch._gens[2][0]
+        return self.batch._gens[2][self.i]
 
     @property
     def time(self) -> float:
         """Seconds flown since t0."""
-        return self.batch.time(0)
+        return self.batch.time(self.i)
 
     def advance(self, seconds: float, active_sensors: Sequence[bool] = (True, True, True),
                 mag_limit: float | Sequence[float] | None = None, guidance: Guidance | None = None) -> FlightRecord:
@@ -374,14 +399,19 @@ class Flight:
         the background model's. ``guidance`` hands the truth to the autopilot for the interval
         (the environments' manoeuvres); without it the flight plan's segments are flown.
         """
-        self.batch.steps_for(seconds)
+        b = self.batch
+        b.steps_for(seconds)
         active = np.asarray(active_sensors, dtype=np.bool_)
         if active.shape != (N_SENSORS,):
             raise ValueError(f"active_sensors must give {N_SENSORS} booleans (sensors I, II, III), got {active_sensors!r}")
-        mags = None if mag_limit is None else np.broadcast_to(np.asarray(mag_limit, dtype=float), (N_SENSORS,))[None]
-        guide = None if guidance is None else guidance.vector()[None]
-        records, written = self.batch.advance(seconds, active[None], mags, guide)
-        record = FlightRecord(records[0, :written[0]])
+        N = b.n
+        mags = None if mag_limit is None else np.broadcast_to(
+            np.broadcast_to(np.asarray(mag_limit, dtype=float), (N_SENSORS,)), (N, N_SENSORS))
+        guide = None if guidance is None else np.broadcast_to(guidance.vector(), (N, G_SIZE))
+        which = np.zeros(N, dtype=bool)
+        which[self.i] = True
+        records, written = b.advance(seconds, np.broadcast_to(active, (N, N_SENSORS)), mags, guide, which)
+        record = FlightRecord(records[self.i, :written[self.i]])
         if self.keep_history:
             self._records.append(record)
         return record
@@ -392,11 +422,11 @@ class Flight:
 
     def get_state(self) -> dict[str, Any]:
         """The flight's state (its row and random streams): small and picklable."""
-        return self.batch.get_state(0)
+        return self.batch.get_state(self.i)
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Put back what :meth:`get_state` returned; the continuation is bit-identical."""
-        self.batch.set_state(0, state)
+        self.batch.set_state(self.i, state)
 
 
 __all__ = ["FlightBatch", "Flight", "make_consts"]

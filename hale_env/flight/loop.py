@@ -23,46 +23,54 @@ def advance_flight(f, w, records, c, n_steps, rng_imu, rng_star, rng_alt):
     """Fly ``n_steps`` IMU periods of one flight (row ``f``, scratch ``w``), writing one row of
     ``records`` per Kalman update; returns the rows written."""
     n_rows = 0
-    for _ in range(n_steps):
+    for k in range(n_steps):
         truth_and_imu(f, w, c, rng_imu)
         if not ins_and_transition(f, w, c):
             continue
         propagate_covariance(f, w, c)
         star_epoch(f, w, c, rng_star)
         altimeter_and_feedback(f, w, c, rng_alt)
-        write_record(f, w, c, records[n_rows])
+        # the last update of this call: fewer IMU steps left than an update interval
+        write_record(f, w, c, records[n_rows], c.check_every_update or n_steps - 1 - k < c.update_every)
         n_rows += 1
     return n_rows
 
 
 @njit(cache=True, nogil=True)
-def advance_serial(flights, works, records, c, n_steps, rngs_imu, rngs_star, rngs_alt, rows_written):
+def advance_serial(flights, works, records, c, n_steps, rngs_imu, rngs_star, rngs_alt, run, rows_written):
     """:func:`advance_batch` without threads."""
     for i in range(flights.shape[0]):
-        rows_written[i] = advance_flight(flights[i], works[i], records[i], c, n_steps,
-                                         rngs_imu[i], rngs_star[i], rngs_alt[i])
+        if run[i] != 0:
+            rows_written[i] = advance_flight(flights[i], works[i], records[i], c, n_steps,
+                                             rngs_imu[i], rngs_star[i], rngs_alt[i])
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def advance_batch(flights, works, records, c, n_steps, rngs_imu, rngs_star, rngs_alt, rows_written):
-    """Fly ``n_steps`` IMU periods of every flight in ``flights`` (N rows), in parallel; the rows
-    of flight i go to ``records[i]`` and their number to ``rows_written[i]``."""
+def advance_batch(flights, works, records, c, n_steps, rngs_imu, rngs_star, rngs_alt, run, rows_written):
+    """Fly ``n_steps`` IMU periods of every flight in ``flights`` (N rows) whose ``run`` flag is
+    set, in parallel; the rows of flight i go to ``records[i]`` and their number to
+    ``rows_written[i]``."""
     # a parallel region takes arrays and scalars, not tuples that hold arrays: the constants go in
     # field by field and are put together again in each thread
     (dt, update_every, mode, speed, seg_t, seg_bank, seg_pitch, seg_roll_rate, seg_pitch_rate, sky_on,
      use_background, bg_params, excl_params, true_alpha_A, true_model, nav_alpha_A, nav_model, star_r2,
-     sigma_alt, bias_alt, alt_r2, q_vertical, index, C_b_s, tan_half_fov, sigma_star) = c
+     sigma_alt, bias_alt, alt_r2, q_vertical, index, C_b_s, tan_half_fov, sigma_star, check_every_update) = c
     (u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start, band_height_rad) = index
     n = flights.shape[0]
+    # flights differ in cost (the stars of their skies): FlightBatch.advance sets numba's parallel
+    # chunk size to one flight, so each flight goes to whichever thread is free (dynamic
+    # scheduling), not N / threads flights fixed per thread
     for i in prange(n):
-        ci = FlightConsts(dt, update_every, mode, speed, seg_t, seg_bank, seg_pitch, seg_roll_rate, seg_pitch_rate,
-                          sky_on, use_background, bg_params, excl_params, true_alpha_A, true_model, nav_alpha_A,
-                          nav_model, star_r2, sigma_alt, bias_alt, alt_r2, q_vertical,
-                          StarIndex(u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start, band_height_rad),
-                          C_b_s, tan_half_fov, sigma_star)
+        ci = FlightConsts(dt, update_every, mode, speed, seg_t, seg_bank, seg_pitch, seg_roll_rate,
+                          seg_pitch_rate, sky_on, use_background, bg_params, excl_params, true_alpha_A, true_model,
+                          nav_alpha_A, nav_model, star_r2, sigma_alt, bias_alt, alt_r2, q_vertical,
+                          StarIndex(u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start,
+                                    band_height_rad),
+                          C_b_s, tan_half_fov, sigma_star, check_every_update)
         k = np.int64(i)  # prange counts in unsigned integers; the typed lists index by intp
-        rows_written[k] = advance_flight(flights[k], works[k], records[k], ci, n_steps,
-                                         rngs_imu[k], rngs_star[k], rngs_alt[k])
+        if run[k] != 0:
+            rows_written[k] = advance_flight(flights[k], works[k], records[k], ci, n_steps,
+                                             rngs_imu[k], rngs_star[k], rngs_alt[k])
 
 
 __all__ = ["advance_flight", "advance_serial", "advance_batch"]

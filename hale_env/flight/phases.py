@@ -67,6 +67,18 @@ def _is_positive_definite(P, L):
 
 
 @njit(cache=True)
+def _is_symmetric_with_positive_diagonal(P):
+    n = P.shape[0]
+    for i in range(n):
+        if not P[i, i] > 0.0:
+            return False
+        for j in range(i + 1, n):
+            if P[i, j] != P[j, i]:
+                return False
+    return True
+
+
+@njit(cache=True)
 def _quadratic_inverse(P, start, m, e):
     """e^T (P[start:start+m, start:start+m])^-1 e for m = 2 or 3, by the block's adjugate (no
     allocation); NaN when the block is singular (a state the filter is told is known exactly,
@@ -165,9 +177,11 @@ def propagate_covariance(f, w, c):
     F_sum, Phi = square(f.F_sum, n), square(w.Phi, n)
     transition_from_sum(F_sum, Phi)
     propagate(square(f.P, n), Phi, Qd, square(w.work, n))
-    for r in range(n):
+    for r in range(9):  # the rows add_F_dt fills
         for k in range(n):
             F_sum[r, k] = 0.0
+    for r in range(N_STATES, n):
+        F_sum[r, r] = 0.0
 
 
 @njit(cache=True)
@@ -257,7 +271,7 @@ def star_epoch(f, w, c, rng_star):
             star_information(u_r, v_corr, n_star, C_ib_ins, w.M, w.Y)
             n = f.n_x
             n_meas, nis = star_update(f.x[:n], square(f.P, n), w.M, w.Y, C_nb_ins, pos_ins[0], c.star_r2,
-                                      w.hvec[:n], w.kwork[:2 * n], w.theta_map)
+                                      w.hvec[:n], w.kwork[:2 * n], w.theta_map, w.star_scratch, w.star_order)
     w.n_star = n_star
     w.n_meas = n_meas
     w.nis = nis
@@ -298,9 +312,11 @@ def altimeter_and_feedback(f, w, c, rng_alt):
 
 
 @njit(cache=True)
-def write_record(f, w, c, rec):
+def write_record(f, w, c, rec, full_check):
     """One row of the record after the update: truth errors, stars, NEES, NIS, loss, the
-    filter's sigmas, its health, and the sky of each sensor."""
+    filter's sigmas, its health, and the sky of each sensor. The health ``covariance_ok`` is P
+    exactly symmetric and positive definite (its Cholesky factor exists) when ``full_check``,
+    else P exactly symmetric with a positive diagonal (necessary, and O(n^2) instead of O(n^3))."""
     truth, C_ins, pos_ins, vel_ins = f.truth, f.C_ins, f.pos_ins, f.vel_ins
     n = f.n_x
     P = square(f.P, n)
@@ -368,7 +384,10 @@ def write_record(f, w, c, rec):
                                * math.cos(truth[S_POS]))
     for r in range(3):
         rec.sigma_attitude_arcsec[r] = math.sqrt(max(P[IDX_ATT + r, IDX_ATT + r], 0.0)) / ARCSEC
-    rec.covariance_ok = 1 if _is_positive_definite(P, square(w.L, n)) else 0
+    if full_check:
+        rec.covariance_ok = 1 if _is_positive_definite(P, square(w.L, n)) else 0
+    else:
+        rec.covariance_ok = 1 if _is_symmetric_with_positive_diagonal(P) else 0
     sky = w.sky
     for j in range(3):
         rec.in_sun[j] = 1 if sky[j, SK_IN_SUN] > 0.5 else 0

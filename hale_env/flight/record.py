@@ -21,7 +21,10 @@ measurements                      scalar star measurements of the update (int)
 loss                              eq. 26 with the updated INS attitude and zenith (0 without stars)
 sigma_position_m         (2,)     the filter's 1-sigma north, east error
 sigma_attitude_arcsec    (3,)     the filter's 1-sigma Phi
-covariance_ok                     P symmetric and positive definite after the update
+covariance_ok                     P symmetric and positive definite after the update (a batch made with
+                                  ``check_every_update=False``, as the environments make theirs: on
+                                  each advance's last row; on the others P symmetric with a
+                                  positive diagonal)
 in_sun, in_moon          (3,)     the sensor's boresight inside the sun's / moon's exclusion zone (truth)
 low_elevation            (3,)     the boresight below the horizon limit (truth)
 limiting_magnitude       (3,)     the sensor's limiting magnitude

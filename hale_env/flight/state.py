@@ -23,6 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..nav.kalman import FM_SIZE, N_STATES_MARKOV
+from ..nav.navigator import STAR_SCRATCH
 from ..sim.autopilot import G_SIZE
 from ..sim.imu import P_SIZE as IMU_P_SIZE, S_SIZE as IMU_S_SIZE
 from ..sim.sensor_sky import SK_SIZE
@@ -79,6 +80,7 @@ WORK_DTYPE = np.dtype([
     ("star_idx", i8, (MAX_STARS,)), ("sensor_id", i8, (MAX_STARS,)),
     ("u_a", f8, (MAX_STARS, 3)), ("u_r", f8, (MAX_STARS, 3)), ("v_meas", f8, (MAX_STARS, 3)),
     ("v_corr", f8, (MAX_STARS, 3)), ("v_true", f8, (3,)), ("M", f8, (3, 3)), ("Y", f8, (3,)),
+    ("star_scratch", f8, (STAR_SCRATCH,)), ("star_order", i8, (3,)),
     # feedback and record
     ("dvel", f8, (3,)), ("dpos", f8, (3,)), ("phi", f8, (3,)), ("e2", f8, (2,)), ("e3", f8, (3,)),
     # what the epoch found
@@ -115,6 +117,7 @@ class FlightConsts(NamedTuple):
     C_b_s: np.ndarray  # (3, 3, 3) installation
     tan_half_fov: np.ndarray  # (3,)
     sigma_star: float  # the sensors' noise, rad
+    check_every_update: bool  # the Cholesky test of P on every record row (else on each advance's last row)
 
 
 __all__ = ["FLIGHT_DTYPE", "WORK_DTYPE", "FlightConsts", "N_X_MAX", "EPH_WINDOW", "MAX_STARS", "MAX_CANDIDATES"]

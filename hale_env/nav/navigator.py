@@ -119,14 +119,13 @@ def star_information(u_r, v_meas, n, C_i_b_ins, M, Y):
 
 
 @njit(cache=True)
-def decorrelate(M, L, d, order):
+def decorrelate(M, L, d, order, S):
     """M = P^T L D L^T P, the LDL^T factorisation of the symmetric positive semi-definite 3x3 M
     with diagonal pivoting (P the permutation ``order``: step k eliminates index order[k], the
     largest remaining diagonal). L (3x3, unit lower triangular in the pivoted order) and d (3,)
     are written; the factorisation stops where the largest remaining pivot is below
     MIN_EIGENVALUE (M's null space: one star gives two measurements), whose d are 0. Returns the
-    number of pivots kept."""
-    S = np.empty((3, 3))
+    number of pivots kept. S: a 3x3 scratch (the Schur complements)."""
     for i in range(3):
         order[i] = i
         d[i] = 0.0
@@ -158,7 +157,7 @@ def decorrelate(M, L, d, order):
 
 
 @njit(cache=True)
-def star_update(x, P, M, Y, C_n_b_ins, lat, sigma2, h, work, theta_map):
+def star_update(x, P, M, Y, C_n_b_ins, lat, sigma2, h, work, theta_map, scratch, order):
     """Scalar Kalman updates from the decorrelated star measurements (see the module docstring).
 
     Y = M C_n^b psi + w with cov(w) = sigma^2 M is decorrelated by M's pivoted LDL^T
@@ -168,21 +167,24 @@ def star_update(x, P, M, Y, C_n_b_ins, lat, sigma2, h, work, theta_map):
     the update of the eigen-decomposition of M (both apply M's information, and nothing in its
     null space).
 
+    h (n,), work (at least 2 n), theta_map (3, 3), scratch (at least STAR_SCRATCH floats) and
+    order (3,) int64 are scratch (nothing allocated).
+
     Returns (number of scalar updates, sum of normalised innovations squared)."""
-    Lm = np.empty((3, 3))
-    dv = np.empty(3)
-    order = np.empty(3, dtype=np.int64)
-    kept = decorrelate(M, Lm, dv, order)
+    Lm = scratch[0:9].reshape((3, 3))
+    S = scratch[9:18].reshape((3, 3))
+    q = scratch[18:27].reshape((3, 3))
+    dv = scratch[27:30]
+    Yp = scratch[30:33]
+    kept = decorrelate(M, Lm, dv, order, S)
     position_coupling(lat, theta_map)
     # Y' = L^-1 P Y by forward substitution
-    Yp = np.empty(3)
     for k in range(3):
         acc = Y[order[k]]
         for c in range(k):
             acc -= Lm[k, c] * Yp[c]
         Yp[k] = acc
     # the columns of P^T L: q_k[order[i]] = L[i, k]
-    q = np.zeros((3, 3))
     for k in range(3):
         for i in range(3):
             q[order[i], k] = Lm[i, k]
@@ -204,6 +206,10 @@ def star_update(x, P, M, Y, C_n_b_ins, lat, sigma2, h, work, theta_map):
     return kept, nis
 
 
+STAR_SCRATCH = 33
+"""The floats of :func:`star_update`'s scratch."""
+
+
 @njit(cache=True)
 def altimeter_update(x, P, h_ins, h_alt, sigma2, h, work):
     """dh = h_INS - h_altimeter (eq. 36), a scalar update of the position's third element."""
@@ -223,5 +229,5 @@ def star_sigma(nav: NavigatorConfig, sensor_noise_arcsec: float) -> float:
 
 __all__ = [
     "MODES", "MODE_CODE", "InitialErrorConfig", "NavigatorConfig", "position_coupling", "star_information",
-    "star_update", "decorrelate", "altimeter_update", "star_sigma",
+    "star_update", "STAR_SCRATCH", "decorrelate", "altimeter_update", "star_sigma",
 ]

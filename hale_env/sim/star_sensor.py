@@ -155,7 +155,8 @@ def candidate_cache(n_sensors: int = N_SENSORS, capacity: int = 4096) -> Candida
 @njit(cache=True)
 def _candidates(index, j, b, radius, mag_limit, c_idx, c_n, c_b, c_r, c_mag):
     """Make sensor j's cached cone hold the cone about b of ``radius`` and ``mag_limit``
-    (refilling it, larger, when it does not); returns the number of cached stars."""
+    (refilling it, larger, when it does not); returns the number of cached stars. Raises
+    ValueError when even the exact cone holds more stars than the cache."""
     if c_n[j] >= 0 and mag_limit <= c_mag[j] and radius <= c_r[j]:
         dot = b[0] * c_b[j, 0] + b[1] * c_b[j, 1] + b[2] * c_b[j, 2]
         if dot >= math.cos(c_r[j] - radius):
@@ -166,7 +167,11 @@ def _candidates(index, j, b, radius, mag_limit, c_idx, c_n, c_b, c_r, c_mag):
     count = query_cone(index, b, math.cos(r), m, c_idx[j])
     if count > cap:  # too many for the larger cone: hold exactly this one
         r, m = radius, mag_limit
-        count = min(query_cone(index, b, math.cos(r), m, c_idx[j]), cap)
+        count = query_cone(index, b, math.cos(r), m, c_idx[j])
+        if count > cap:
+            raise ValueError("a star sensor's field cone holds more catalogue stars than its candidate cache "
+                             "(hale_env.flight.state.MAX_CANDIDATES): a field or a limiting magnitude far beyond "
+                             "the paper's")
     c_idx[j, :count].sort()
     c_n[j] = count
     c_b[j, 0], c_b[j, 1], c_b[j, 2] = b[0], b[1], b[2]

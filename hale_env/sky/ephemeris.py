@@ -136,6 +136,17 @@ class Ephemeris:
         """The time covered by the table, s (at least the requested duration)."""
         return float(self.t_s[-1])
 
+    @property
+    def n_samples(self) -> int:
+        return int(self.t_s.shape[0])
+
+    def window(self, first: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(t_s, sun_i, moon_r_i, moon_illuminated_fraction) of samples first .. first+m-1."""
+        if not (0 <= first and m >= 1 and first + m <= self.n_samples):
+            raise ValueError(f"samples {first} .. {first + m - 1} are outside the table's 0 .. {self.n_samples - 1}")
+        sl = slice(first, first + m)
+        return self.t_s[sl], self.sun_i[sl], self.moon_r_i[sl], self.moon_illuminated_fraction[sl]
+
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, float]:
         """(sun_i, moon_r_i, moon_illuminated_fraction) interpolated at t s from the start."""
         sun, moon = np.empty(3), np.empty(3)
@@ -167,12 +178,8 @@ def _as_utc(start_utc) -> _dt.datetime:
 # --- the one skyfield computation ----------------------------------------------------------------
 
 
-def compute_ephemeris(start_utc: _dt.datetime, duration_s: float, step_s: float = 60.0) -> Ephemeris:
-    """Tabulate the Sun and Moon from ``start_utc`` over ``duration_s`` every ``step_s`` seconds.
-
-    A naive ``start_utc`` is taken as UTC. The whole episode must lie within 1900-01-01 to
-    2050-12-31 (inside DE421). Raises ValueError naming the offending argument.
-    """
+def _grid(start_utc, duration_s, step_s) -> tuple[_dt.datetime, float, int]:
+    """(start, step, n): the validated grid of ``duration_s`` every ``step_s`` from ``start_utc``."""
     start = _as_utc(start_utc)
     duration = _check_positive("duration_s", duration_s)
     step = _check_positive("step_s", step_s)
@@ -188,14 +195,21 @@ def compute_ephemeris(start_utc: _dt.datetime, duration_s: float, step_s: float 
             f"at most {MAX_SAMPLES} are allowed"
         )
     n = int(n_float)
-    t_s = step * np.arange(n, dtype=float)
-    end = start + _dt.timedelta(seconds=float(t_s[-1]))
+    end = start + _dt.timedelta(seconds=float(step * (n - 1)))
     if end >= DE421_LAST_UTC:
         raise ValueError(
             f"duration_s = {duration!r} takes the episode to {end.isoformat()}, past the end of "
             f"DE421's range used here (2050-12-31)"
         )
+    return start, step, n
 
+
+def _tabulate(start: _dt.datetime, step: float, lo: int, hi: int):
+    """(t_s, sun_i, moon_r_i, fraction) of the samples lo .. hi-1 of the grid (read-only arrays).
+
+    Each sample is computed from its own time alone (skyfield's arithmetic is elementwise), so a
+    table made in pieces equals, bit for bit, the table made at once (tests/test_ephemeris.py)."""
+    t_s = step * np.arange(lo, hi, dtype=float)
     ts, eph = _skyfield()
     with _quiet_finals():
         t0 = ts.from_datetime(start)
@@ -204,7 +218,6 @@ def compute_ephemeris(start_utc: _dt.datetime, duration_s: float, step_s: float 
         earth = eph["earth"].at(times)
         sun_m = earth.observe(eph["sun"]).position.m.T  # (n, 3), ICRS/GCRS axes
         moon_m = earth.observe(eph["moon"]).position.m.T
-        A0 = earth_rotation_angle_gcrs(t0)
 
     sun_i = sun_m / np.linalg.norm(sun_m, axis=1, keepdims=True)
     # phase angle i at the Moon between the Sun and the Earth
@@ -214,10 +227,84 @@ def compute_ephemeris(start_utc: _dt.datetime, duration_s: float, step_s: float 
     )
     fraction = np.clip(0.5 * (1.0 + cos_i), 0.0, 1.0)
 
-    arrays = [np.ascontiguousarray(a) for a in (t_s, sun_i, moon_m, fraction)]
+    arrays = tuple(np.ascontiguousarray(a) for a in (t_s, sun_i, moon_m, fraction))
     for a in arrays:
         a.setflags(write=False)
-    return Ephemeris(start, step, *arrays, A0=A0)
+    return arrays
+
+
+def _rotation_angle(start: _dt.datetime) -> float:
+    ts, _ = _skyfield()
+    with _quiet_finals():
+        return earth_rotation_angle_gcrs(ts.from_datetime(start))
+
+
+def compute_ephemeris(start_utc: _dt.datetime, duration_s: float, step_s: float = 60.0) -> Ephemeris:
+    """Tabulate the Sun and Moon from ``start_utc`` over ``duration_s`` every ``step_s`` seconds.
+
+    A naive ``start_utc`` is taken as UTC. The whole episode must lie within 1900-01-01 to
+    2050-12-31 (inside DE421). Raises ValueError naming the offending argument.
+    """
+    start, step, n = _grid(start_utc, duration_s, step_s)
+    return Ephemeris(start, step, *_tabulate(start, step, 0, n), A0=_rotation_angle(start))
+
+
+class EphemerisStream:
+    """The same table as :func:`compute_ephemeris`, computed a chunk at a time as a flight reaches
+    it and forgotten behind it: what a flight holds does not grow with its episode (a 7-day
+    episode holds two 6 h chunks, as a 4 h one does). :meth:`window` gives samples
+    ``first .. first+m-1``, bit-identical to the whole table's. Picklable and small: a copy
+    carries the grid, not the chunks (they are computed again on demand, the same bits).
+
+    start_utc, step_s, A0 : as in :class:`Ephemeris`; n_samples : the grid's length.
+    """
+
+    CHUNK = 360  # samples per chunk: 6 h at 60 s
+
+    def __init__(self, start_utc: _dt.datetime, duration_s: float, step_s: float = 60.0):
+        self.start_utc, self.step_s, self.n_samples = _grid(start_utc, duration_s, step_s)
+        self.A0 = _rotation_angle(self.start_utc)
+        self._chunks: dict[int, tuple] = {}
+
+    @property
+    def duration_s(self) -> float:
+        return self.step_s * (self.n_samples - 1)
+
+    def _chunk(self, k: int) -> tuple:
+        if k not in self._chunks:
+            lo = k * self.CHUNK
+            hi = min(lo + self.CHUNK, self.n_samples)
+            # keep the chunk before this one (a window may straddle them) and drop the rest
+            self._chunks = {j: c for j, c in self._chunks.items() if j == k - 1}
+            self._chunks[k] = _tabulate(self.start_utc, self.step_s, lo, hi)
+        return self._chunks[k]
+
+    def window(self, first: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(t_s, sun_i, moon_r_i, moon_illuminated_fraction) of samples first .. first+m-1."""
+        if not (0 <= first and m >= 1 and first + m <= self.n_samples):
+            raise ValueError(f"samples {first} .. {first + m - 1} are outside the grid's 0 .. {self.n_samples - 1}")
+        k0, k1 = first // self.CHUNK, (first + m - 1) // self.CHUNK
+        parts = [self._chunk(k) for k in range(k0, k1 + 1)]
+        lo = first - k0 * self.CHUNK
+        return tuple(np.concatenate([p[j] for p in parts])[lo:lo + m] for j in range(4))
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """(sun_i, moon_r_i, moon_illuminated_fraction) interpolated at t s from the start."""
+        k = int(min(max(math.floor(t / self.step_s), 0), max(self.n_samples - 2, 0)))
+        t_s, sun_i, moon, frac = self.window(k, min(2, self.n_samples - k))
+        sun, moon_r = np.empty(3), np.empty(3)
+        sun_moon_at(t_s, sun_i, moon, float(t), sun, moon_r)
+        return sun, moon_r, moon_fraction_at(t_s, frac, float(t))
+
+    def whole(self) -> Ephemeris:
+        """The whole table at once (for what-ifs and tests that change it: it holds everything)."""
+        return Ephemeris(self.start_utc, self.step_s, *_tabulate(self.start_utc, self.step_s, 0, self.n_samples),
+                         A0=self.A0)
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_chunks"] = {}
+        return d
 
 
 def earth_rotation_angle_gcrs(t) -> float:
@@ -329,7 +416,7 @@ def local_elevation_azimuth(direction_i, lat, lon, A) -> tuple[np.ndarray, np.nd
 
 
 __all__ = [
-    "Ephemeris", "compute_ephemeris", "earth_rotation_angle_gcrs", "sun_moon_at",
+    "Ephemeris", "EphemerisStream", "compute_ephemeris", "earth_rotation_angle_gcrs", "sun_moon_at",
     "moon_fraction_at", "aircraft_position_i", "moon_direction_from", "local_elevation_azimuth",
     "DE421_FIRST_UTC", "DE421_LAST_UTC",
 ]

@@ -1,0 +1,306 @@
+"""The machinery under both the single and the native vector environments: N flights of one
+scenario and their per-episode state, stepped together (layer 6 of DESIGN.md).
+
+:class:`StarNavCore` holds a :class:`~hale_env.flight.FlightBatch` of N flights, the aircraft's
+own sky model (:class:`~hale_env.onboard.OnboardModel`), the action family, and per flight its
+episode: its random generator, its drawn start, its ephemeris, its step count, its altitude
+command, the last interval's record. One call of :meth:`StarNavCore.step` decodes N actions,
+flies the flights one decision interval in one numba call (parallel over flights), and returns
+N observations (one numba call), rewards, terminations, truncations and the infos' arrays.
+Each flight's arithmetic is its own, so env i of a vector environment and a single environment
+with the same seeds and actions give the same bits.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..flight import RECORD_DTYPE, FlightBatch
+from ..onboard import OnboardModel
+from ..scenario import ScenarioConfig, draw_start, route_command
+from ..sim.autopilot import G_SIZE, Guidance
+from ..sim.sensor_sky import SK_EXCLUDED, SK_MAG, SK_SIZE
+from ..sim.star_sensor import N_SENSORS, StarSensors
+from ..sim.trajectory import S_POS, S_T
+from ..sky.ephemeris import EphemerisStream
+from ..units import DEG
+from .actions import MANOEUVRES, N_MANOEUVRES, action_type, sensor_sets
+from .observation import N_OBS, check_finite, observe_batch, observe_serial, route_table, sky_batch, sky_serial
+
+CLIMB, DESCEND = MANOEUVRES.index("climb"), MANOEUVRES.index("descend")
+
+
+class StarNavCore:
+    """N flights of ``scenario`` under one action family (see the module docstring)."""
+
+    def __init__(self, scenario: ScenarioConfig, action_family: str, n: int = 1, sensors: StarSensors | None = None,
+                 parallel: bool = True):
+        self.scenario = sc = scenario
+        self.n = int(n)
+        self.sensor_sets = sensor_sets(sc.max_active_sensors)
+        self._set_matrix = np.array(self.sensor_sets, dtype=bool)  # (n_sets, 3)
+        self.actions = action_type(action_family, len(self.sensor_sets))
+        self.sensors = sensors or StarSensors(sc.flight.sensors, epoch_jyear=sc.flight.catalog_epoch_jyear)
+        self.sky_on = sc.sky == "real"
+        # covariance_ok's full Cholesky test once per decision (the interval's last update): a
+        # fifth of a 21-state flight's time on every update, and no input to reward or observation
+        self.batch = FlightBatch(sc.flight, self.n, sensors=self.sensors, sky=self.sky_on, parallel=parallel,
+                                 check_every_update=False)
+        self.onboard = OnboardModel(sc.flight, self.sensors, sc.magnitude_schedule, sc.schedule_period_s,
+                                    sky_on=self.sky_on)
+        self.route = route_table(sc)
+        self.parallel = bool(parallel) and self.n > 1
+        n_rows = int(round(sc.decision_interval_s / sc.flight.navigator.update_interval_s))
+        self.rng: list[np.random.Generator | None] = [None] * self.n
+        self.starts: list[dict | None] = [None] * self.n
+        self.steps = np.zeros(self.n, dtype=np.int64)
+        self.alt_cmd = np.zeros(self.n)
+        self.route_alt_offset = np.zeros(self.n)
+        self.start_heading = np.zeros(self.n)
+        self.start_altitude = np.zeros(self.n)
+        self.last = np.zeros((self.n, n_rows), RECORD_DTYPE)
+        self.n_last = np.zeros(self.n, dtype=np.int64)
+
+    # --- episodes ------------------------------------------------------------------------------
+
+    def reset_flight(self, i: int, rng: np.random.Generator) -> dict:
+        """Start flight i's next episode from its generator ``rng`` (the environment's
+        ``np_random``): an episode seed from it, then the start and the flight from that seed."""
+        sc = self.scenario
+        self.rng[i] = rng
+        episode_seed = int(rng.integers(0, 2**63 - 1))
+        s_start, s_flight = np.random.SeedSequence(episode_seed).spawn(2)
+        start = draw_start(sc, np.random.default_rng(s_start))
+        # the sun and moon a chunk at a time as the flight reaches them: memory does not grow with the episode
+        ephemeris = (EphemerisStream(start["utc"], sc.episode_s + sc.decision_interval_s,
+                                     step_s=min(60.0, sc.decision_interval_s)) if self.sky_on else None)
+        plan = {"lat_deg": start["lat_deg"], "lon_deg": start["lon_deg"], "heading_deg": start["heading_deg"],
+                "h_m": start["altitude_m"]}
+        self.batch.start(i, int(s_flight.generate_state(1)[0]), start=plan, ephemeris=ephemeris)
+        self.starts[i] = start
+        self.steps[i] = 0
+        self.alt_cmd[i] = start["altitude_m"]
+        self.route_alt_offset[i] = 0.0
+        self.start_heading[i] = start["heading_deg"]
+        self.start_altitude[i] = start["altitude_m"]
+        self.n_last[i] = 0
+        return start
+
+    def time(self, i: int) -> float:
+        return float(self.batch.rows[i]["truth"][S_T])
+
+    # --- the aircraft's view -------------------------------------------------------------------
+
+    def observations(self, which: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(observations (N, N_OBS) float32, predicted sky (N, 3, SK_SIZE), predicted stars (N, 3))
+        of every flight now (rows not in ``which`` are computed too: cheap, and never used)."""
+        N = self.n
+        out = np.empty((N, N_OBS))
+        sky = np.empty((N, N_SENSORS, SK_SIZE))
+        counts = np.empty((N, N_SENSORS), dtype=np.int64)
+        kernel = observe_batch if self.parallel else observe_serial
+        kernel(self.batch.rows, self.onboard.consts, self.route, self.start_heading, self.start_altitude, self.last,
+               self.n_last, out, sky, counts)
+        return check_finite(out), sky, counts
+
+    def predicted_sky(self) -> np.ndarray:
+        """(N, 3, SK_SIZE): each flight's sensors' predicted sky now (the onboard model)."""
+        sky = np.empty((self.n, N_SENSORS, SK_SIZE))
+        (sky_batch if self.parallel else sky_serial)(self.batch.rows, self.onboard.consts, sky)
+        return sky
+
+    def masks(self, sky: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(set masks (N, n_sets), manoeuvre masks (N, 6)): the sets with no sensor predicted
+        excluded (all of them where every set has one), and climb / descend only inside the
+        altitude envelope."""
+        sc = self.scenario
+        sky = self.predicted_sky() if sky is None else sky
+        excluded = sky[:, :, SK_EXCLUDED] > 0.5  # (N, 3)
+        set_mask = ~(self._set_matrix[None, :, :] & excluded[:, None, :]).any(axis=2)
+        set_mask[~set_mask.any(axis=1)] = True
+        h = self.batch.rows["pos_ins"][:, 2]
+        step = sc.manoeuvre.altitude_step_m
+        man = np.ones((self.n, N_MANOEUVRES), dtype=bool)
+        man[:, CLIMB] = (self.alt_cmd + step <= sc.altitude_max_m) & (h < sc.altitude_max_m)
+        man[:, DESCEND] = (self.alt_cmd - step >= sc.altitude_min_m) & (h > sc.altitude_min_m)
+        return set_mask, man
+
+    def action_masks(self) -> np.ndarray:
+        """(N, mask size): the family's masks of every flight (sb3-contrib convention)."""
+        set_mask, man = self.masks()
+        return np.stack([self.actions.mask(set_mask[i], man[i]) for i in range(self.n)])
+
+    # --- one decision interval -------------------------------------------------------------------
+
+    def _rule_sensors(self, sky_i: np.ndarray) -> tuple[bool, bool, bool]:
+        order = sorted(range(N_SENSORS), key=lambda j: (sky_i[j, SK_EXCLUDED], -sky_i[j, SK_MAG], j))
+        chosen = set(order[: self.scenario.max_active_sensors])
+        return tuple(j in chosen for j in range(N_SENSORS))
+
+    def _guidance(self, i: int, manoeuvre: int) -> np.ndarray:
+        sc = self.scenario
+        m = sc.manoeuvre
+        route_heading, route_alt = route_command(sc, self.time(i), self.starts[i])
+        name = MANOEUVRES[manoeuvre]
+        heading, weave = route_heading, 0.0
+        if name == "hold_route":
+            self.route_alt_offset[i] = 0.0
+        elif name == "offset_left":
+            heading = route_heading - m.heading_offset_deg
+        elif name == "offset_right":
+            heading = route_heading + m.heading_offset_deg
+        elif name == "weave":
+            weave = m.weave_amplitude_deg
+        elif name == "climb":
+            self.route_alt_offset[i] += m.altitude_step_m
+        elif name == "descend":
+            self.route_alt_offset[i] -= m.altitude_step_m
+        alt = float(np.clip(route_alt + self.route_alt_offset[i], sc.altitude_min_m, sc.altitude_max_m))
+        self.alt_cmd[i] = alt
+        self.route_alt_offset[i] = alt - route_alt
+        return Guidance(heading_deg=heading, altitude_m=alt, weave_amplitude_deg=weave,
+                        weave_period_s=m.weave_period_s, weave_t0_s=0.0, bank_max_deg=m.bank_max_deg,
+                        pitch_max_deg=m.pitch_max_deg, roll_rate_deg_s=m.roll_rate_deg_s,
+                        pitch_rate_deg_s=m.pitch_rate_deg_s).vector()
+
+    def step(self, actions, which: np.ndarray) -> dict[str, Any]:
+        """Fly the flights ``which`` (N,) bool selects one decision interval under ``actions``
+        (one per flight; those of unselected flights are not read). Returns a dict of (N,)
+        arrays: reward, terminated, truncated, the costs and the infos' quantities, the sensor
+        set index and manoeuvre index, the records of the interval; and the observations."""
+        sc = self.scenario
+        N = self.n
+        which = np.asarray(which, dtype=bool)
+        decoded = [self.actions.decode(actions[i]) if which[i] else (0, 0) for i in range(N)]
+        sky = None
+        if any(d[0] is None for d in decoded):
+            sky = self.predicted_sky()
+        active = np.zeros((N, N_SENSORS), dtype=bool)
+        sensor_index = np.zeros(N, dtype=np.int64)
+        manoeuvre = np.zeros(N, dtype=np.int64)
+        guide = np.zeros((N, G_SIZE))
+        mags = np.broadcast_to(self.sensors.mag_limit, (N, N_SENSORS)).copy()
+        for i in np.flatnonzero(which):
+            s_i, m_i = decoded[i]
+            if s_i is None:
+                s_i = self.sensor_sets.index(self._rule_sensors(sky[i]))
+            sensor_index[i], manoeuvre[i] = s_i, m_i
+            active[i] = self.sensor_sets[s_i]
+            guide[i] = self._guidance(i, m_i)
+            if sc.magnitude_schedule is not None:
+                mags[i] = sc.magnitude_schedule[self.onboard.schedule_index(self.time(i))]
+        records, written = self.batch.advance(sc.decision_interval_s, active, mags, guide, which)
+        self.steps[which] += 1
+        for i in np.flatnonzero(which):
+            self.last[i, :written[i]] = records[i, :written[i]]
+            self.n_last[i] = written[i]
+        out = self._outcome(records, written, which)
+        out.update(sensor_set=sensor_index, manoeuvre=manoeuvre, active=active, records=records, written=written)
+        return out
+
+    def _outcome(self, records: np.ndarray, written: np.ndarray, which: np.ndarray) -> dict[str, Any]:
+        """The interval's costs, reward and end of each flight (the rows of an interval all have
+        the same length, (decision interval) / (update interval))."""
+        costs = self._costs(records)
+        reward, att_rms, mean_err = self._reward(records, costs)
+        diverged, envelope = self._terminated(records, reward)
+        terminated = (diverged | envelope) & which
+        truncated = ~terminated & (self.steps >= self.scenario.n_steps) & which
+        return {"reward": np.where(which, reward, 0.0), "terminated": terminated, "truncated": truncated,
+                "diverged": diverged & which, "envelope_broken": envelope & which, "attitude_rms_arcsec": att_rms,
+                "mean_horizontal_error_m": mean_err, **costs}
+
+    def _costs(self, records: np.ndarray) -> dict[str, np.ndarray]:
+        """The Safety-Gymnasium style costs of the interval: sensor-fractions of the interval spent
+        running inside the sun's, the moon's and the horizon's zones; ``cost`` sums sun and moon."""
+        on = records["sensor_on"].view(bool)
+        cost_sun = np.mean(np.sum(on & records["in_sun"].view(bool), axis=2), axis=1)
+        cost_moon = np.mean(np.sum(on & records["in_moon"].view(bool), axis=2), axis=1)
+        cost_horizon = np.mean(np.sum(on & records["low_elevation"].view(bool), axis=2), axis=1)
+        return {"cost_sun": cost_sun, "cost_moon": cost_moon, "cost_horizon": cost_horizon, "cost": cost_sun + cost_moon}
+
+    def _reward(self, records: np.ndarray, costs: dict[str, np.ndarray]):
+        """-(position_weight * mean horizontal error in km + attitude_weight * RMS attitude error
+        in arcsec + cost_weight * cost) over the interval (``scenario.reward``); also the RMS
+        attitude error and the mean horizontal error."""
+        err = records["horizontal_error_m"]
+        mean_err = np.mean(err, axis=1)
+        att_rms = np.sqrt(np.mean(np.sum(records["attitude_error_arcsec"] ** 2, axis=2), axis=1))
+        w = self.scenario.reward
+        reward = -(w.position_weight * (mean_err / 1000.0) + w.attitude_weight * att_rms + w.cost_weight * costs["cost"])
+        return reward, att_rms, mean_err
+
+    def _terminated(self, records: np.ndarray, reward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(diverged, envelope broken): the true horizontal error past ``divergence_m`` or a
+        non-finite reward; the truth outside the altitude envelope (100 m margin) or past 80 deg
+        of latitude."""
+        sc = self.scenario
+        truth = self.batch.rows["truth"]
+        h_true = truth[:, S_POS + 2]
+        with np.errstate(invalid="ignore"):
+            diverged = (np.max(records["horizontal_error_m"], axis=1) > sc.divergence_m) | ~np.isfinite(reward)
+            envelope = ~((sc.altitude_min_m - 100.0 <= h_true) & (h_true <= sc.altitude_max_m + 100.0)) | (
+                np.abs(truth[:, S_POS]) > 80 * DEG)
+        return diverged, envelope
+
+    def info(self, i: int, out: dict[str, Any]) -> dict[str, Any]:
+        """The info dict of flight i after a step (the single environment's)."""
+        r = out["records"][i, :out["written"][i]]
+        return {
+            "time_s": self.time(i),
+            "horizontal_error_m": float(r["horizontal_error_m"][-1]),
+            "mean_horizontal_error_m": float(out["mean_horizontal_error_m"][i]),
+            "attitude_error_arcsec": r["attitude_error_arcsec"][-1].copy(),
+            "attitude_rms_arcsec": float(out["attitude_rms_arcsec"][i]),
+            "velocity_error_mps": r["velocity_error_mps"][-1].copy(),
+            "altitude_error_m": float(r["altitude_error_m"][-1]),
+            "stars_per_sensor": r["stars"].mean(axis=0),
+            "active_sensors": out["active"][i].copy(),
+            "sensor_set": int(out["sensor_set"][i]),
+            "manoeuvre": MANOEUVRES[int(out["manoeuvre"][i])],
+            "limiting_magnitude": r["limiting_magnitude"].mean(axis=0),
+            "in_sun": r["in_sun"].view(bool).any(axis=0),
+            "in_moon": r["in_moon"].view(bool).any(axis=0),
+            "cost_sun": float(out["cost_sun"][i]),
+            "cost_moon": float(out["cost_moon"][i]),
+            "cost_horizon": float(out["cost_horizon"][i]),
+            "cost": float(out["cost"][i]),
+            "diverged": bool(out["diverged"][i]),
+            "envelope_broken": bool(out["envelope_broken"][i]),
+        }
+
+    def info_reset(self, i: int) -> dict[str, Any]:
+        s = self.starts[i]
+        return {"time_s": 0.0, "start_utc": s["utc"].isoformat(), "lat_deg": s["lat_deg"], "lon_deg": s["lon_deg"],
+                "heading_deg": s["heading_deg"], "cost_sun": 0.0, "cost_moon": 0.0, "cost": 0.0}
+
+    # --- state ------------------------------------------------------------------------------------
+
+    def get_state(self, i: int) -> dict[str, Any]:
+        """Flight i's episode: its flight's state, the environment's own per-episode values and
+        its generator's state (small, picklable)."""
+        return {"flight": self.batch.get_state(i), "start": self.starts[i], "steps": int(self.steps[i]),
+                "alt_cmd": float(self.alt_cmd[i]), "route_alt_offset": float(self.route_alt_offset[i]),
+                "last": self.last[i, :self.n_last[i]].copy(),
+                "rng": None if self.rng[i] is None else self.rng[i].bit_generator.state}
+
+    def set_state(self, i: int, state: dict[str, Any], rng: np.random.Generator) -> None:
+        self.batch.set_state(i, state["flight"])
+        s = state["start"]
+        self.starts[i] = s
+        self.start_heading[i] = s["heading_deg"]
+        self.start_altitude[i] = s["altitude_m"]
+        self.steps[i] = state["steps"]
+        self.alt_cmd[i] = state["alt_cmd"]
+        self.route_alt_offset[i] = state["route_alt_offset"]
+        m = state["last"].shape[0]
+        self.last[i, :m] = state["last"]
+        self.n_last[i] = m
+        if state["rng"] is not None:
+            rng.bit_generator.state = state["rng"]
+        self.rng[i] = rng
+
+
+__all__ = ["StarNavCore"]

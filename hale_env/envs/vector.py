@@ -1,0 +1,207 @@
+"""The native vector environment: N flights in one process, advanced by one numba call parallel
+over flights (threads, the GIL released), for every id:
+
+    envs = gymnasium.make_vec("hale_env/StarNav-v0", num_envs=16, vectorization_mode="vector_entry_point",
+                              scenario="day-cruise")
+
+It is a :class:`gymnasium.vector.VectorEnv` with Gymnasium 1.x's next-step autoreset
+(``metadata["autoreset_mode"] = AutoresetMode.NEXT_STEP``): after an episode ends, the next
+``step`` resets that env (its action is ignored; reward 0, not terminated, not truncated) and
+returns its first observation. ``autoreset_mode=AutoresetMode.SAME_STEP`` (or ``"same_step"``)
+resets an env in the step that ends its episode instead: the step returns the new episode's
+first observation, the last one in ``infos["final_obs"]`` and that step's single-env info in
+``infos["final_info"]`` (masked by ``infos["_final_obs"]``), as ``SyncVectorEnv`` does in that
+mode. ``reset(seed=s)`` seeds env i with ``s + i``, as
+``SyncVectorEnv`` does, so env i flies exactly what a single environment reset with seed
+``s + i`` and given the same actions flies, bit for bit.
+
+``action_masks()`` returns the (N, n) masks (sb3-contrib convention); ``get_state(i)`` /
+``set_state(i, state)`` save and restore one env. Threads: ``NUMBA_NUM_THREADS`` (default: the
+cores). Stable-Baselines3 consumes it through :class:`agents.vec.HaleVecEnv`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..scenario import ScenarioConfig
+from .actions import ACTION_FAMILIES
+from .core import StarNavCore
+from .observation import HIGH, LOW
+from .star_nav import make_scenario
+
+# the per-step info keys, as (N,) arrays with their "_key" masks (Gymnasium's vector convention)
+INFO_KEYS = ("time_s", "horizontal_error_m", "mean_horizontal_error_m", "attitude_rms_arcsec", "altitude_error_m",
+             "sensor_set", "cost_sun", "cost_moon", "cost_horizon", "cost", "diverged", "envelope_broken")
+
+
+def _autoreset_mode(value) -> AutoresetMode:
+    """NEXT_STEP or SAME_STEP, from the enum or its name or value in any case ("same_step")."""
+    modes = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+    for m in modes:
+        if value is m or (isinstance(value, str) and value.replace("_", "").lower() in (m.name.replace("_", "").lower(),
+                                                                                       m.value.lower())):
+            return m
+    raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or SAME_STEP ('next_step' / 'same_step'), "
+                     f"got {value!r}")
+
+
+class StarNavVectorEnv(VectorEnv):
+    """N environments of one id and one scenario in one process (see the module docstring)."""
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+
+    def __init__(self, num_envs: int = 1, scenario: str | ScenarioConfig = "paper-night", action_family: str = "sensors",
+                 render_mode: str | None = None, autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 **overrides: Any):
+        mode = _autoreset_mode(autoreset_mode)
+        self.autoreset_mode = mode
+        self.metadata = {**type(self).metadata, "autoreset_mode": mode}
+        if action_family not in ACTION_FAMILIES:
+            raise ValueError(f"unknown action_family {action_family!r}; known: {', '.join(ACTION_FAMILIES)}")
+        if render_mode is not None:
+            raise ValueError("the native vector environment does not render; make single environments "
+                             "(gymnasium.make(..., render_mode='rgb_array')) to watch an episode")
+        if int(num_envs) != num_envs or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        self.num_envs = int(num_envs)
+        self.scenario = make_scenario(scenario, overrides)
+        self.action_family = action_family
+        self.render_mode = None
+        self.core = StarNavCore(self.scenario, action_family, n=self.num_envs)
+        self.sensor_sets = self.core.sensor_sets
+        self.single_action_space = self.core.actions.space
+        self.single_observation_space = spaces.Box(LOW.copy(), HIGH.copy(), dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self._rngs = [None] * self.num_envs
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._started = False
+
+    # --- the vector API --------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
+        """Reset every env: ``seed`` an int (env i gets seed + i), a list of one seed (or None) per
+        env, or None (fresh entropy the first time, then each env's own generator)."""
+        if seed is None:
+            seeds = [None] * self.num_envs
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(self.num_envs)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"reset(seed=...) needs one seed per env ({self.num_envs}), got {len(seeds)}")
+        infos: dict[str, Any] = {}
+        for i, s in enumerate(seeds):
+            if s is not None or self._rngs[i] is None:
+                self._rngs[i], _ = seeding.np_random(s)
+            self.core.reset_flight(i, self._rngs[i])
+            infos = self._add_info(infos, self.core.info_reset(i), i)
+        self._autoreset[:] = False
+        self._started = True
+        obs, _, _ = self.core.observations()
+        return obs, infos
+
+    def step(self, actions):
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        actions = np.asarray(actions) if not isinstance(actions, np.ndarray) else actions
+        if actions.shape[0] != self.num_envs:
+            raise ValueError(f"step() needs one action per env ({self.num_envs}), got shape {actions.shape}")
+        resetting = self._autoreset.copy()
+        which = ~resetting
+        infos: dict[str, Any] = {}
+        for i in np.flatnonzero(resetting):
+            self.core.reset_flight(i, self._rngs[i])
+            infos = self._add_info(infos, self.core.info_reset(i), i)
+        out = self.core.step(actions, which)
+        obs, _, _ = self.core.observations()
+        terminated = out["terminated"].copy()
+        truncated = out["truncated"].copy()
+        rewards = out["reward"].astype(np.float64)
+        stepped = np.flatnonzero(which)
+        if stepped.size:
+            for key in INFO_KEYS:
+                values = self._info_values(key, out)
+                infos = self._add_vector_info(infos, key, values, which)
+        done = terminated | truncated
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            for i in np.flatnonzero(done):
+                infos = self._add_info(infos, {"final_obs": obs[i].copy(), "final_info": self.core.info(i, out)}, i)
+                self.core.reset_flight(i, self._rngs[i])
+                infos = self._add_info(infos, self.core.info_reset(i), i)
+            obs, _, _ = self.core.observations()
+            done[:] = False
+        self._autoreset = done
+        return obs, rewards, terminated, truncated, infos
+
+    def close_extras(self, **kwargs):
+        pass
+
+    # --- masks and state ---------------------------------------------------------------------------
+
+    def action_masks(self) -> np.ndarray:
+        """(num_envs, n): each env's allowed actions now (sb3-contrib convention)."""
+        return self.core.action_masks()
+
+    def get_state(self, i: int) -> dict[str, Any]:
+        """Env i's episode (its flight, its per-episode values, its generator): small, picklable."""
+        return {"core": self.core.get_state(i), "autoreset": bool(self._autoreset[i])}
+
+    def set_state(self, i: int, state: dict[str, Any]) -> None:
+        if self._rngs[i] is None:
+            self._rngs[i], _ = seeding.np_random(0)
+        self.core.set_state(i, state["core"], self._rngs[i])
+        self._autoreset[i] = state["autoreset"]
+        self._started = True
+
+    # --- infos ---------------------------------------------------------------------------------------
+
+    def _info_values(self, key: str, out: dict[str, Any]) -> np.ndarray:
+        if key == "time_s":
+            return np.array([self.core.time(i) for i in range(self.num_envs)])
+        if key == "horizontal_error_m":
+            return self._last_row(out, "horizontal_error_m")
+        if key == "altitude_error_m":
+            return self._last_row(out, "altitude_error_m")
+        return np.asarray(out[key])
+
+    @staticmethod
+    def _last_row(out, field):
+        rec, n = out["records"], out["written"]
+        return np.array([rec[i, n[i] - 1][field] if n[i] > 0 else 0.0 for i in range(rec.shape[0])])
+
+    def _add_vector_info(self, infos, key, values, mask):
+        infos[key] = np.where(mask, values, np.zeros_like(values)) if key not in infos else np.where(mask, values, infos[key])
+        infos[f"_{key}"] = mask.copy() if f"_{key}" not in infos else (infos[f"_{key}"] | mask)
+        return infos
+
+
+def vector_entry_point(action_family: str):
+    """The ``vector_entry_point`` of one id: ``make_vec(id, num_envs, vectorization_mode=
+    "vector_entry_point", **kwargs)`` builds a :class:`StarNavVectorEnv` of that family."""
+    def make(num_envs: int = 1, **kwargs) -> StarNavVectorEnv:
+        kwargs.pop("max_episode_steps", None)
+        return StarNavVectorEnv(num_envs=num_envs, action_family=action_family, **kwargs)
+    return make
+
+
+def make_sensors_vec(num_envs: int = 1, **kwargs) -> StarNavVectorEnv:
+    return vector_entry_point("sensors")(num_envs, **kwargs)
+
+
+def make_manoeuvre_vec(num_envs: int = 1, **kwargs) -> StarNavVectorEnv:
+    return vector_entry_point("manoeuvre")(num_envs, **kwargs)
+
+
+def make_joint_vec(num_envs: int = 1, **kwargs) -> StarNavVectorEnv:
+    return vector_entry_point("joint")(num_envs, **kwargs)
+
+
+__all__ = ["StarNavVectorEnv", "INFO_KEYS", "make_sensors_vec", "make_manoeuvre_vec", "make_joint_vec"]
