@@ -58,7 +58,19 @@ def build_policy(spec, env):
     return spec.split(":")[0], make_policy(spec, env)
 
 
+def build_name(spec) -> str:
+    """The name a policy spec is reported under (as :func:`build_policy` names it)."""
+    if not isinstance(spec, str):
+        return str(spec[0])
+    head = spec.split(":", 1)[0]
+    return head.split("=", 1)[0] if "=" in head else spec.split(":")[0]
+
+
 def run_episode(env, policy, seed: int) -> tuple[dict, np.ndarray, np.ndarray]:
+    """One episode of ``policy`` from ``env.reset(seed=seed)``; a policy with ``reset_episode``
+    (the random one) is reset to this seed first, so an episode depends on its seed alone."""
+    if hasattr(policy, "reset_episode"):
+        policy.reset_episode(seed)
     obs, _ = env.reset(seed=seed)
     state, start = None, True
     t, err, mean_err, att, rew, cost, stars = [], [], [], [], [], [], []
@@ -195,10 +207,30 @@ def plot(results: list[EpisodeResult], path_time: Path, path_box: Path) -> None:
     plt.close(fig)
 
 
+RAY_CHUNK = 5  # episodes per Ray task: one environment and one policy built per task
+
+
+def _episodes_task(job):
+    """A Ray task: ``(env_id, scenario, overrides, spec, seeds)`` -> [(metrics, t, err)] per seed."""
+    import hale_env  # noqa: F401  (registers the ids in the worker)
+
+    env_id, scenario, overrides, spec, seeds = job
+    env = gymnasium.make(env_id, scenario=scenario, **overrides)
+    _, policy = build_policy(spec, env)
+    out = [run_episode(env, policy, s) for s in seeds]
+    env.close()
+    return out
+
+
 def evaluate(env_id: str, scenario: str, policies: list, episodes: int = 30, seed: int = DEFAULT_SEED,
              overrides: dict | None = None, progress: bool = True, out_dir: str | Path = "results",
-             json_path: str | Path | None = None, csv_path: str | Path | None = None, make_plots: bool = True) -> dict:
-    """Run every policy on the same seeds; print the table; write JSON, CSV and plots."""
+             json_path: str | Path | None = None, csv_path: str | Path | None = None, make_plots: bool = True,
+             ray: bool = False, ray_address: str | None = None) -> dict:
+    """Run every policy on the same seeds; print the table; write JSON, CSV and plots.
+
+    ``ray=True``: the episodes run as Ray tasks (:mod:`hale_env.distributed`; a local Ray, or the
+    cluster at ``ray_address``), :data:`RAY_CHUNK` episodes of one policy per task; the numbers
+    are the local run's, bit for bit."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     if not policies:
@@ -215,12 +247,25 @@ def evaluate(env_id: str, scenario: str, policies: list, episodes: int = 30, see
     if len(set(names)) != len(names):
         raise ValueError(f"policy names must differ, got {names}")
     bar = tqdm(total=len(built) * episodes, disable=not progress, desc="evaluating (episodes)")
-    for name, policy, env in built:
-        for k in range(episodes):
-            metrics, t, err = run_episode(env, policy, seed + k)
-            results.append(EpisodeResult(name, seed + k, metrics, t, err))
-            bar.update()
-        env.close()
+    if ray or ray_address is not None:
+        from hale_env.distributed import ray_map
+
+        for *_, env in built:
+            env.close()
+        jobs = [(env_id, scenario, overrides, spec, list(range(seed + k, min(seed + k + RAY_CHUNK, seed + episodes))))
+                for spec in policies for k in range(0, episodes, RAY_CHUNK)]
+        chunks = ray_map(_episodes_task, jobs, address=ray_address, progress=bar, weights=[len(j[4]) for j in jobs])
+        for job, chunk in zip(jobs, chunks):
+            name = build_name(job[3])
+            for s, (metrics, t, err) in zip(job[4], chunk):
+                results.append(EpisodeResult(name, s, metrics, t, err))
+    else:
+        for name, policy, env in built:
+            for k in range(episodes):
+                metrics, t, err = run_episode(env, policy, seed + k)
+                results.append(EpisodeResult(name, seed + k, metrics, t, err))
+                bar.update()
+            env.close()
     bar.close()
     summary = summarise(results, reference="fixed")
     summary.update({"env_id": env_id, "scenario": scenario, "episodes": episodes, "seed_start": seed,

@@ -197,6 +197,14 @@ class RandomPolicy(Policy):
         self.seed = seed
         self.rng = np.random.default_rng(seed)
 
+    def reset_episode(self, episode_seed: int) -> None:
+        """The evaluation harness calls this before each episode: the draws of an episode then
+        depend on (seed, episode seed) alone, not on the episodes flown before it (so episodes
+        may run in any order, on any worker, with the same actions). With ``seed=None`` the
+        generator runs on."""
+        if self.seed is not None:
+            self.rng = np.random.default_rng([self.seed, int(episode_seed)])
+
     def _draw(self, allowed) -> int:
         choices = np.flatnonzero(allowed)
         return int(choices[self.rng.integers(choices.size)])

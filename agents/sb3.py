@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import json
+import zipfile
 import pickle
 from pathlib import Path
 from typing import Any, Callable
@@ -360,6 +361,41 @@ def save_model(model, path: str | Path, metadata: dict[str, Any], vecnormalize=N
     return zip_path
 
 
+def zip_algorithm(zip_path: str | Path) -> str | None:
+    """The algorithm of :data:`ALGOS` a saved SB3 zip holds, read from its ``data`` (the policy's
+    module and the algorithm's own parameters); None when it cannot tell."""
+    try:
+        with zipfile.ZipFile(zip_path) as z:
+            data = json.loads(z.read("data"))
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return None
+    module = str(data.get("policy_class", {}).get("__module__", ""))
+    if "maskable" in module:
+        return "maskable-ppo"
+    if "exploration_rate" in data or "exploration_schedule" in data or ".dqn." in module:
+        return "dqn"
+    if "clip_range" in data:
+        return "ppo"
+    if "vf_coef" in data:
+        return "a2c"
+    return None
+
+
+def env_id_of(env) -> str | None:
+    """The registered id of a gymnasium Env, an SB3 VecEnv of them or agents.vec.HaleVecEnv."""
+    spec = getattr(env, "spec", None)
+    if spec is not None and getattr(spec, "id", None):
+        return spec.id
+    inner = getattr(env, "venv", None)
+    if inner is not None and inner is not env:
+        return env_id_of(inner)
+    try:
+        specs = env.get_attr("spec", [0])
+        return specs[0].id if specs and specs[0] is not None else None
+    except Exception:  # not a VecEnv, or one whose workers hold no spec
+        return None
+
+
 def load_model(path: str | Path, env: gym.Env | Any | None = None, algo: str | None = None, device: str = "cpu"):
     """Load a model of any algorithm in :data:`ALGOS` from ``PATH.zip``, the algorithm read from
     the metadata ``PATH.json`` beside it (or given as ``algo``).
@@ -373,6 +409,11 @@ def load_model(path: str | Path, env: gym.Env | Any | None = None, algo: str | N
     if not zip_path.exists():
         raise FileNotFoundError(f"no model at {zip_path}")
     meta = read_metadata(zip_path) if algo is None else {"algo": algo}
+    saved = zip_algorithm(zip_path)
+    if saved is not None and saved != meta["algo"]:
+        raise ValueError(f"model {zip_path} holds a {saved} model, but "
+                         f"{'its metadata ' + str(metadata_path(zip_path)) + ' says' if algo is None else 'algo='} "
+                         f"{meta['algo']!r}")
     model = algo_class(meta["algo"]).load(zip_path, env=None, device=device)
     if env is not None:
         where = f"model {zip_path} ({meta['algo']}" + (f" on {meta['env_id']})" if "env_id" in meta else ")")
@@ -382,6 +423,10 @@ def load_model(path: str | Path, env: gym.Env | Any | None = None, algo: str | N
         problem = _observation_space_difference(model.observation_space, env.observation_space)
         if problem:
             raise ValueError(f"observation space differs: {problem}; {where}")
+        here = env_id_of(env)
+        if "env_id" in meta and here is not None and here != meta["env_id"]:
+            raise ValueError(f"model {zip_path} was trained on {meta['env_id']}, not on {here}; "
+                             f"evaluate it on {meta['env_id']} or train one for {here}")
     return model
 
 

@@ -44,12 +44,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from hale_env.config import ConfigError, read_yaml_mapping
+from hale_env.config import CONFIG_DIR as HALE_CONFIG_DIR, ConfigError, read_yaml_mapping
 
 from .sb3 import (ALGOS, EVAL_SEED_OFFSET, VEC_KINDS, algo_class, describe_space, make_vec_env, needs_flattening,
                   save_model, write_metadata, vecnormalize_path)
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "agents"
+CONFIG_DIR = HALE_CONFIG_DIR / "agents"  # configs/agents, in the wheel too
 DEFAULT_OUT = Path("agents") / "runs"
 
 # set by train() itself, never by the file

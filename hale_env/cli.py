@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 import time
 from pathlib import Path
@@ -95,9 +96,17 @@ def _override(text: str) -> tuple[str, object]:
         raise argparse.ArgumentTypeError(f"the value of {key!r} is not YAML: {exc}") from None
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with its errors as one line on stderr (``prog: error: ...``, exit status 2); the
+    usage stays behind ``--help``."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hale-env", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = OneLineParser(prog="hale-env", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     rep = sub.add_parser("reproduce", help="reproduce a figure or table of the paper",
                          description="Reproduce a figure or table of Gao et al. (2022); prints ours "
                                      "beside the paper's and writes JSON and PNG results.")
@@ -116,6 +125,11 @@ def build_parser() -> argparse.ArgumentParser:
                      help=f"folder for JSON and PNG results (default {DEFAULT_OUT}/)")
     rep.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
     rep.add_argument("--no-progress", action="store_true", help="no progress bars")
+    rep.add_argument("--ray", action="store_true",
+                     help="table3 and day24: fly the seeds as Ray tasks (a local Ray, or --address); the numbers are "
+                          "the local run's (needs the [ray] extra)")
+    rep.add_argument("--address", default=None, metavar="ADDR",
+                     help="a Ray cluster to join (auto: the one `ray start --head` started here); implies --ray")
 
     tr = sub.add_parser("train", help="train a Stable-Baselines3 agent (needs the [rl] extra)",
                         description="Train PPO, A2C, DQN or MaskablePPO on a hale-env environment with the "
@@ -172,6 +186,11 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--csv", type=Path, default=None, dest="csv_path", help="CSV path (default OUT/evaluation.csv)")
     ev.add_argument("--no-plot", action="store_true", help="skip the plots")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ev.add_argument("--ray", action="store_true",
+                    help="run the episodes as Ray tasks (a local Ray, or --address); the numbers are the local run's "
+                         "(needs the [ray] extra)")
+    ev.add_argument("--address", default=None, metavar="ADDR",
+                    help="a Ray cluster to join (auto: the one `ray start --head` started here); implies --ray")
     return parser
 
 
@@ -190,9 +209,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     try:
         evaluate(args.env, args.scenario, policies, episodes=args.episodes, seed=args.seed, overrides=overrides,
                  progress=not args.no_progress, out_dir=args.out, json_path=args.json_path, csv_path=args.csv_path,
-                 make_plots=not args.no_plot)
+                 make_plots=not args.no_plot, ray=args.ray, ray_address=args.address)
     except (ConfigError, FileNotFoundError, ValueError) as exc:
-        print(f"hale-env evaluate: {exc}", file=sys.stderr)
+        print(f"hale-env evaluate: {_one_line(exc)}", file=sys.stderr)
         return 2
     return 0
 
@@ -202,13 +221,17 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.json_path is not None and len(names) > 1:
         print("hale-env: --json names one file; with 'all' each result goes to OUT/NAME.json", file=sys.stderr)
         return 2
+    if (args.ray or args.address) and not set(names) <= {"table3", "day24"}:
+        print("hale-env: --ray and --address apply to table3 and day24 only", file=sys.stderr)
+        return 2
     if args.imu is not None and not set(names) & set(IMU_REPRODUCTIONS):
         print(f"hale-env: --imu applies to {' and '.join(IMU_REPRODUCTIONS)} only", file=sys.stderr)
         return 2
     for name in names:
         opts = Options(out_dir=args.out_dir, json_path=args.json_path, runs=args.runs, seed=args.seed,
                        plot=not args.no_plot, progress=not args.no_progress, imu=args.imu or "paper-table2",
-                       extra={"imu_given": args.imu is not None})
+                       extra={"imu_given": args.imu is not None}, ray=args.ray or args.address is not None,
+                       ray_address=args.address)
         module = importlib.import_module(REPRODUCTIONS[name][0])
         t0 = time.perf_counter()
         module.run(opts)
@@ -230,19 +253,65 @@ def _train(args: argparse.Namespace, argv: list[str]) -> int:
     try:
         return train_main(args, argv=["hale-env", *argv])
     except (ConfigError, FileNotFoundError) as exc:
-        print(f"hale-env train: {exc}", file=sys.stderr)
+        print(f"hale-env train: {_one_line(exc)}", file=sys.stderr)
         return 2
 
 
+def _one_line(exc: BaseException) -> str:
+    """An error as one line: a multi-line ConfigError's lines joined by '; '."""
+    return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip()) or type(exc).__name__
+
+
+def _writable_dir(path: Path | None, what: str) -> None:
+    """ValueError now, before any long work, when ``path`` (a folder to write in) cannot be one."""
+    if path is None:
+        return
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise ValueError(f"{what} {path}: {p} is a file, not a folder")
+            if not os.access(p, os.W_OK):
+                raise ValueError(f"{what} {path}: {p} is not writable")
+            return
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    if args.command == "evaluate":
+        _writable_dir(args.out, "--out")
+        for flag, path in (("--json", args.json_path), ("--csv", args.csv_path)):
+            if path is not None:
+                if path.is_dir():
+                    raise ValueError(f"{flag} {path} is a folder, not a file")
+                _writable_dir(path.parent, flag)
+    elif args.command == "reproduce":
+        _writable_dir(args.out_dir, "--out")
+        if args.json_path is not None:
+            if args.json_path.is_dir():
+                raise ValueError(f"--json {args.json_path} is a folder, not a file")
+            _writable_dir(args.json_path.parent, "--json")
+    elif args.command == "train":
+        _writable_dir(Path(args.out), "--out")
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The command line; a bad argument or configuration is one line on stderr and exit status 2
+    (checked before any long work where it can be), never a traceback."""
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser().parse_args(argv)
-    if args.command == "reproduce":
-        return _reproduce(args)
-    if args.command == "train":
-        return _train(args, argv)
-    if args.command == "evaluate":
-        return _evaluate(args)
+    from .config import ConfigError
+
+    try:
+        _check_outputs(args)
+        if args.command == "reproduce":
+            return _reproduce(args)
+        if args.command == "train":
+            return _train(args, argv)
+        if args.command == "evaluate":
+            return _evaluate(args)
+    except (ConfigError, ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, PermissionError,
+            TypeError) as exc:
+        print(f"hale-env {args.command}: {_one_line(exc)}", file=sys.stderr)
+        return 2
     return 2  # pragma: no cover  (argparse requires a command)
 
 

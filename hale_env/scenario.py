@@ -23,8 +23,11 @@ from pydantic import Field, model_validator
 
 from .config import CONFIG_DIR, ConfigError, StrictModel, deep_merge, read_yaml_mapping
 from .flight import FlightConfig
+from .sky.ephemeris import DE421_FIRST_UTC, DE421_LAST_UTC
 
 SCENARIO_DIR = CONFIG_DIR / "scenarios"
+HP_BRIGHTEST = -1.5  # brighter than the catalogue's brightest star (Sirius, Hp -1.09): a cut above it sees none
+CATALOG_MIN_CUT = 8.0  # the catalogue is loaded to the sensors' faintest limit, and at least to this (StarSensors)
 
 
 class RangeDeg(StrictModel):
@@ -107,7 +110,8 @@ class ScenarioConfig(StrictModel):
     sky: Literal["night", "real"] = Field("night", description="night: no sun or moon (the paper's setting); "
                                                                "real: the sun and moon of the drawn date")
     magnitude_schedule: tuple[float, ...] | None = Field(
-        None, description="the paper's fixed limiting magnitude per schedule period (its 24 h run), or None")
+        None, min_length=1, description="the paper's fixed limiting magnitude per schedule period (its 24 h run), "
+                                        "or None")
     schedule_period_s: float = Field(14400.0, gt=0.0)
     start: StartConfig = Field(default_factory=StartConfig)
     fixed_start_utc: dt.datetime | None = Field(None, description="a fixed start instead of the drawn date and hour")
@@ -135,6 +139,24 @@ class ScenarioConfig(StrictModel):
             raise ValueError("altitude_min_m must be below altitude_max_m")
         if self.flight.sky_model == "background" and self.sky != "real":
             raise ValueError("flight.sky_model = 'background' needs sky = 'real'")
+        alt = self.start.altitude_m
+        if not (self.altitude_min_m <= alt.low and alt.high <= self.altitude_max_m):
+            raise ValueError(f"start.altitude_m [{alt.low}, {alt.high}] must lie inside the altitude envelope "
+                             f"[altitude_min_m, altitude_max_m] = [{self.altitude_min_m}, {self.altitude_max_m}]")
+        if self.magnitude_schedule is not None:
+            cut = max(max(self.flight.sensors.limiting_magnitude), CATALOG_MIN_CUT)
+            for k, m in enumerate(self.magnitude_schedule):
+                if not HP_BRIGHTEST <= m <= cut:
+                    raise ValueError(f"magnitude_schedule[{k}] = {m} must lie within the catalogue's magnitudes "
+                                     f"[{HP_BRIGHTEST}, {cut}] (Hp; the cut is the sensors' faintest limit, at "
+                                     f"least {CATALOG_MIN_CUT})")
+        if self.fixed_start_utc is not None:
+            t0 = self.fixed_start_utc
+            t0 = t0.replace(tzinfo=dt.timezone.utc) if t0.tzinfo is None else t0.astimezone(dt.timezone.utc)
+            end = t0 + dt.timedelta(seconds=self.episode_s + self.decision_interval_s)
+            if not (DE421_FIRST_UTC <= t0 and end < DE421_LAST_UTC):
+                raise ValueError(f"fixed_start_utc = {t0.isoformat()} with episode_s = {self.episode_s} must lie "
+                                 f"inside the ephemeris, {DE421_FIRST_UTC.date()} to {DE421_LAST_UTC.date()}")
         return self
 
     @property
@@ -143,8 +165,17 @@ class ScenarioConfig(StrictModel):
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
+    """The YAML file of a scenario name (configs/scenarios/NAME.yaml) or path; a ConfigError
+    that says what is wrong otherwise."""
+    if not isinstance(name_or_path, (str, Path)) or not str(name_or_path).strip():
+        raise ConfigError(f"scenario must be a scenario name, a path to a .yaml file or a ScenarioConfig, "
+                          f"got {name_or_path!r}")
     p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml") and p.exists():
+    if p.is_dir():
+        raise ConfigError(f"scenario {str(name_or_path)!r} is a folder; give a scenario name or a .yaml file")
+    if p.suffix in (".yaml", ".yml"):
+        if not p.is_file():
+            raise ConfigError(f"scenario file {str(p)!r} does not exist")
         return p
     candidate = SCENARIO_DIR / f"{name_or_path}.yaml"
     if candidate.exists():
@@ -156,7 +187,7 @@ def scenario_path(name_or_path: str | Path) -> Path:
 def load_scenario(name_or_path: str | Path = "paper-night", **overrides: Any) -> ScenarioConfig:
     """The scenario of that name (configs/scenarios/NAME.yaml) or file, with overrides applied."""
     path = scenario_path(name_or_path)
-    data = read_yaml_mapping(path)
+    data = read_yaml_mapping(path, what="a scenario (a mapping of its keys, configs/scenarios/*.yaml)")
     if overrides:
         data = deep_merge(data, overrides)
     return ScenarioConfig.from_dict(data, source=f"scenario {path.stem}" + (" with overrides" if overrides else ""))

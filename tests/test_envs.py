@@ -117,13 +117,16 @@ def test_random_masked_actions_keep_observations_finite_and_inside_the_space(env
     env.close()
 
 
-@pytest.mark.parametrize("env_id, bad", [("hale_env/StarNav-v0", 99), ("hale_env/StarNav-v0", -1),
-                                         ("hale_env/StarNav-v0", 1.5), ("hale_env/StarNavManoeuvre-v0", 6),
-                                         ("hale_env/StarNavJoint-v0", [0, 9]), ("hale_env/StarNavJoint-v0", [0])])
-def test_an_action_outside_the_space_is_a_clear_error(env_id, bad):
+@pytest.mark.parametrize("env_id, bad, match", [
+    ("hale_env/StarNav-v0", 99, "outside the action space"), ("hale_env/StarNav-v0", -1, "outside the action space"),
+    ("hale_env/StarNav-v0", 1.5, "1.5 .float. is not an integer"),
+    ("hale_env/StarNavManoeuvre-v0", 6, "outside the action space"),
+    ("hale_env/StarNavJoint-v0", [0, 9], "outside the action space"),
+    ("hale_env/StarNavJoint-v0", [0], "outside the action space")])
+def test_an_action_outside_the_space_is_a_clear_error(env_id, bad, match):
     env = make(env_id, "paper-night", **SHORT)
     env.reset(seed=0)
-    with pytest.raises(ValueError, match="outside the action space"):
+    with pytest.raises(ValueError, match=match):
         env.unwrapped.step(bad)
 
 

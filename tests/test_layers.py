@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # layer of a module, by its dotted name's longest matching prefix
 LAYERS = [
-    ("hale_env.units", 0), ("hale_env.config", 0),
+    ("hale_env.units", 0), ("hale_env.config", 0), ("hale_env.distributed", 0),
     ("hale_env.rotation", 1), ("hale_env.earth", 1),
     ("hale_env.strapdown", 2),
     ("hale_env.atmosphere", 3),

@@ -215,6 +215,24 @@ def test_a_model_of_another_space_is_an_error_saying_which_and_how(trained):
         load_model(trained["ppo"], env=OtherObservation())
 
 
+def test_a_model_is_refused_on_another_id_of_the_same_spaces_naming_both(trained):
+    """StarNav-v0 and StarNavManoeuvre-v0 are both Discrete(6) on day-cruise: the recorded id decides."""
+    with pytest.raises(ValueError, match=f"trained on {SENSORS}, not on {MANOEUVRE}"):
+        load_model(trained["ppo"], env=gym.make(MANOEUVRE, scenario="day-cruise", **SHORT))
+
+
+def test_a_model_whose_metadata_names_another_algorithm_than_its_zip_is_refused(trained, tmp_path):
+    from agents.sb3 import metadata_path
+
+    zip_path = tmp_path / "m.zip"
+    zip_path.write_bytes(trained["ppo"].read_bytes())
+    meta = metadata_path(trained["ppo"]).read_text().replace('"algo": "ppo"', '"algo": "a2c"')
+    assert '"algo": "a2c"' in meta
+    metadata_path(zip_path).write_text(meta)
+    with pytest.raises(ValueError, match="holds a ppo model, but its metadata .* says 'a2c'"):
+        load_model(zip_path)
+
+
 def test_a_model_whose_scenario_has_changed_since_training_is_refused(trained, tmp_path):
     """The metadata records the scenario as resolved at training; when the same scenario (name and
     overrides) resolves to something else now (its IMU, say), the model no longer fits and

@@ -35,6 +35,13 @@ def sensor_sets(budget: int) -> list[tuple[bool, bool, bool]]:
     return out
 
 
+def is_integer(x) -> bool:
+    """A Python or numpy integer (0-d arrays included), not a bool."""
+    if isinstance(x, np.ndarray) and x.ndim == 0:
+        x = x[()]
+    return isinstance(x, (int, np.integer)) and not isinstance(x, (bool, np.bool_))
+
+
 class ActionType:
     """One action family. ``decode(action)`` returns (sensor set index or None for the
     environment's rule, manoeuvre index) and raises ValueError for an action outside the space;
@@ -51,7 +58,21 @@ class ActionType:
         raise NotImplementedError
 
     def _check(self, action, as_array=False):
-        value = np.asarray(action, dtype=np.int64) if as_array else action
+        """Integers only (Python's and numpy's, signed or unsigned; a bool is not one), inside the
+        space; anything else is a ValueError that shows the action and the space."""
+        if as_array:
+            a = np.asarray(action)
+            loose = not isinstance(action, np.ndarray) and not all(
+                is_integer(x) for x in np.asarray(action, dtype=object).ravel())
+            if loose or a.dtype == object or not np.issubdtype(a.dtype, np.integer):
+                raise ValueError(f"action {action!r} is not integers (got {a.dtype}); the action space "
+                                 f"{self.space} takes integer components")
+            value = a.astype(np.int64) if a.shape == self.space.shape else a
+        else:
+            if not is_integer(action):
+                raise ValueError(f"action {action!r} ({type(action).__name__}) is not an integer; the action "
+                                 f"space {self.space} takes one")
+            value = int(action)
         if not self.space.contains(value):
             raise ValueError(f"action {action!r} is outside the action space {self.space}")
 

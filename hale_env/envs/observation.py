@@ -50,8 +50,11 @@ _PER_SENSOR = [
     ("limiting_magnitude", -2.0, 12.0, "predicted limiting magnitude of the sensor (sky background)"),
     ("excluded", 0.0, 1.0, "1 if the sensor is predicted inside a sun, moon or horizon exclusion zone"),
     ("log1p_predicted_stars", 0.0, 9.0, "log(1 + catalogue stars predicted in the field at the estimated attitude "
-                                         "and the predicted limiting magnitude; 0 if excluded)"),
-    ("stars_last", 0.0, 100.0, "mean stars the sensor saw per update in the last interval"),
+                                         "and the predicted limiting magnitude; 0 if excluded); high: log(1 + the "
+                                         "field's star bound), the layout's value stands for it"),
+    ("stars_last", 0.0, 100.0, "mean stars the sensor saw per update in the last interval; high: the field's "
+                               "star bound (StarSensors.max_stars_per_sensor, 125 for the paper's 3 deg fields), "
+                               "the layout's value stands for it"),
     ("on_last", 0.0, 1.0, "1 if the sensor ran in the last interval"),
 ]
 _TAIL = [
@@ -76,6 +79,18 @@ P_SUN, P_MOON, P_EL, P_MAG, P_EXCL, P_PRED, P_STARS, P_ON = (PER_SENSOR[name] fo
 I_NIS, I_STAR_FRAC = INDEX["log1p_nis_last"], INDEX["star_update_fraction_last"]
 LOW = np.array([lo for _, lo, _, _ in OBSERVATION_LAYOUT], dtype=np.float32)
 HIGH = np.array([hi for _, _, hi, _ in OBSERVATION_LAYOUT], dtype=np.float32)
+
+
+def observation_bounds(max_stars_per_sensor) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the observation for sensors whose fields hold at most
+    ``max_stars_per_sensor[j]`` stars (:class:`~hale_env.sim.star_sensor.StarSensors`' bound):
+    the star elements' highs follow the configuration, so a wide field's counts stay inside."""
+    low, high = LOW.copy(), HIGH.copy()
+    for j, bound in enumerate(max_stars_per_sensor):
+        base = SENSOR_BLOCK + j * N_PER_SENSOR
+        high[base + P_STARS] = np.float32(bound)
+        high[base + P_PRED] = np.float32(np.nextafter(np.float32(np.log1p(bound)), np.float32(np.inf)))
+    return low, high
 
 
 def layout_table(rows=OBSERVATION_LAYOUT) -> str:
@@ -275,6 +290,6 @@ def check_finite(obs: np.ndarray) -> np.ndarray:
     return obs32
 
 
-__all__ = ["OBSERVATION_LAYOUT", "N_OBS", "INDEX", "LOW", "HIGH", "SENSOR_BLOCK", "PER_SENSOR", "layout_table",
+__all__ = ["OBSERVATION_LAYOUT", "N_OBS", "INDEX", "LOW", "HIGH", "observation_bounds", "SENSOR_BLOCK", "PER_SENSOR", "layout_table",
            "RouteTable", "route_table", "route_at", "observe_row", "observe_batch", "observe_serial", "sky_row",
            "sky_serial", "sky_batch", "check_finite"]

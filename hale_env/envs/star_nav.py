@@ -27,21 +27,31 @@ from .. import rotation as rot
 from ..earth import OMEGA_IE
 from ..flight import Flight
 from ..onboard import Frames
+from ..config import deep_merge
 from ..scenario import ScenarioConfig, load_scenario
 from ..sim.star_sensor import N_SENSORS, StarSensors
 from ..sim.trajectory import S_EULER, S_POS
 from .actions import ACTION_FAMILIES, HOLD_ROUTE, MANOEUVRES, N_MANOEUVRES, sensor_sets
 from .core import StarNavCore
-from .observation import HIGH, LOW, N_OBS, OBSERVATION_LAYOUT, layout_table
+from .observation import N_OBS, observation_bounds, OBSERVATION_LAYOUT, layout_table
 
 HISTORY_ROWS = 1440  # the decisions the rendered history shows (24 h at 60 s); older ones drop out
+
+
+def check_reset_options(options) -> None:
+    """``reset(options=...)``: None or an empty mapping; anything else is a ValueError."""
+    if options is None or (isinstance(options, dict) and not options):
+        return
+    raise ValueError(f"reset() takes no options (the scenario fixes the episode; pass overrides when making the "
+                     f"environment), got options={options!r}")
 
 
 def make_scenario(scenario: str | ScenarioConfig, overrides: dict[str, Any]) -> ScenarioConfig:
     """The scenario of a name, a path or a config object, with the overrides applied."""
     if isinstance(scenario, ScenarioConfig):
+        # the same merge as for a name or a path: nested mappings key by key, dotted keys nested
         return scenario if not overrides else ScenarioConfig.from_dict(
-            {**scenario.model_dump(), **overrides}, source=f"scenario {scenario.name} with overrides")
+            deep_merge(scenario.model_dump(), overrides), source=f"scenario {scenario.name} with overrides")
     return load_scenario(scenario, **overrides)
 
 
@@ -152,18 +162,23 @@ class StarNavEnv(gym.Env):
         self.sensor_sets = self.core.sensor_sets
         self.actions = self.core.actions
         self.action_space = self.actions.space
-        self.observation_space = spaces.Box(LOW.copy(), HIGH.copy(), dtype=np.float32)
+        self.observation_space = spaces.Box(*observation_bounds(self.core.sensors.max_stars_per_sensor), dtype=np.float32)
         self.onboard = self.core.onboard
         self._sensors = self.core.sensors
         self.flight: Flight | None = None
         self._renderer = None
+        self._ended = False
         self._history: dict[str, list] = {}
         self._last_out: dict | None = None
 
     # --- gymnasium API ------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode. ``options`` takes no keys (the scenario fixes the episode; make the
+        environment with overrides to change it): a non-empty one is a ValueError."""
+        check_reset_options(options)
         super().reset(seed=seed)
+        self._ended = False
         self.core.reset_flight(0, self.np_random)
         self.flight = Flight.view(self.core.batch, 0)
         self._history = {k: [] for k in ("t", "error", "stars", "cost", "active")}
@@ -173,7 +188,10 @@ class StarNavEnv(gym.Env):
     def step(self, action):
         if self.flight is None:
             raise RuntimeError("call reset() before step()")
+        if self._ended:
+            raise RuntimeError("the episode has ended (terminated or truncated): call reset() before step()")
         out = self.core.step([action], np.ones(1, dtype=bool))
+        self._ended = bool(out["terminated"][0] or out["truncated"][0])
         self._last_out = out
         info = self.core.info(0, out)
         self._remember(info)
@@ -222,13 +240,15 @@ class StarNavEnv(gym.Env):
         back; the continuation is bit-identical."""
         if self.flight is None:
             raise RuntimeError("call reset() before get_state()")
-        return {"core": self.core.get_state(0), "history": {k: list(v) for k, v in self._history.items()}}
+        return {"core": self.core.get_state(0), "history": {k: list(v) for k, v in self._history.items()},
+                "ended": self._ended}
 
     def set_state(self, state: dict[str, Any]) -> None:
         """Put back what :meth:`get_state` returned (from this environment or a copy of it)."""
         self.core.set_state(0, state["core"], self.np_random)
         self.flight = Flight.view(self.core.batch, 0)
         self._history = {k: list(v) for k, v in state["history"].items()}
+        self._ended = bool(state.get("ended", False))
         self._last_out = None
 
     # --- the aircraft's own view (for hand-written policies: never the truth) ----------------------

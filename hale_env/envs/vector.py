@@ -33,8 +33,8 @@ from gymnasium.vector.utils import batch_space
 from ..scenario import ScenarioConfig
 from .actions import ACTION_FAMILIES
 from .core import StarNavCore
-from .observation import HIGH, LOW
-from .star_nav import make_scenario
+from .observation import observation_bounds
+from .star_nav import check_reset_options, make_scenario
 
 # the per-step info keys, as (N,) arrays with their "_key" masks (Gymnasium's vector convention)
 INFO_KEYS = ("time_s", "horizontal_error_m", "mean_horizontal_error_m", "attitude_rms_arcsec", "altitude_error_m",
@@ -77,7 +77,7 @@ class StarNavVectorEnv(VectorEnv):
         self.core = StarNavCore(self.scenario, action_family, n=self.num_envs)
         self.sensor_sets = self.core.sensor_sets
         self.single_action_space = self.core.actions.space
-        self.single_observation_space = spaces.Box(LOW.copy(), HIGH.copy(), dtype=np.float32)
+        self.single_observation_space = spaces.Box(*observation_bounds(self.core.sensors.max_stars_per_sensor), dtype=np.float32)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._rngs = [None] * self.num_envs
@@ -88,7 +88,9 @@ class StarNavVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         """Reset every env: ``seed`` an int (env i gets seed + i), a list of one seed (or None) per
-        env, or None (fresh entropy the first time, then each env's own generator)."""
+        env, or None (fresh entropy the first time, then each env's own generator). ``options``
+        takes no keys, as the single environment's."""
+        check_reset_options(options)
         if seed is None:
             seeds = [None] * self.num_envs
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):

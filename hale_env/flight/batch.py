@@ -35,7 +35,7 @@ from ..units import ARCSEC, DEG
 from .config import FlightConfig, filter_imu_model
 from .loop import advance_batch, advance_serial
 from .record import RECORD_DTYPE, FlightRecord
-from .state import EPH_WINDOW, FLIGHT_DTYPE, WORK_DTYPE, FlightConsts
+from .state import EPH_WINDOW, FLIGHT_DTYPE, FlightConsts, work_dtype
 
 
 def make_consts(cfg: FlightConfig, sensors: StarSensors, sky_on: bool, check_every_update: bool = True) -> FlightConsts:
@@ -94,7 +94,9 @@ class FlightBatch:
         self._fm = self.imu_model.vector(self.dt)
         self.n = int(n)
         self.rows = np.zeros(self.n, FLIGHT_DTYPE)
-        self._work = np.zeros(self.n, WORK_DTYPE)
+        # the star buffers sized from the sensors' configuration (a bound no field can exceed)
+        self.work_dtype = work_dtype(self.sensors.star_capacity, self.sensors.candidate_capacity)
+        self._work = np.zeros(self.n, self.work_dtype)
         self._work["cache_n"] = -1  # the sensors' candidate caches start empty
         self.seeds = [None] * self.n
         self.ephemerides: list[Ephemeris | EphemerisStream | None] = [None] * self.n
@@ -113,7 +115,7 @@ class FlightBatch:
         if self.sky and ephemeris is None:
             raise ValueError("this batch flies under the real sky: start() needs the flight's ephemeris")
         self.rows[i:i + 1] = np.zeros(1, FLIGHT_DTYPE)
-        self._work[i:i + 1] = np.zeros(1, WORK_DTYPE)
+        self._work[i:i + 1] = np.zeros(1, self.work_dtype)
         self._work[i]["cache_n"] = -1
         row = self.rows[i]
         seed = int(seed)

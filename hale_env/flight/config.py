@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from ..config import StrictModel
 from ..nav.kalman import InertialErrorModel
@@ -32,6 +32,15 @@ class FlightConfig(StrictModel):
                              "sky-background model (needs an ephemeris)")
     sky_background: SkyBackgroundConfig = Field(default_factory=SkyBackgroundConfig)
     catalog_epoch_jyear: float = Field(2025.0, ge=1900.0, le=2200.0, description="epoch of the star positions")
+
+    @model_validator(mode="after")
+    def _rates_divide(self):
+        per_update = self.navigator.update_interval_s * self.imu.rate_hz
+        if per_update < 1.0 - 1e-9 or abs(per_update - round(per_update)) > 1e-6:
+            raise ValueError(f"navigator.update_interval_s ({self.navigator.update_interval_s} s) must be a whole "
+                             f"number (at least 1) of IMU periods (imu.rate_hz = {self.imu.rate_hz} Hz: "
+                             f"{1.0 / self.imu.rate_hz:g} s); got {per_update:g}")
+        return self
 
 
 def filter_imu_model(cfg: IMUConfig) -> InertialErrorModel:

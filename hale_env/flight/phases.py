@@ -39,7 +39,6 @@ from ..sim.trajectory import S_POS, S_T, S_VEL, segment_index, truth_C_b_n, trut
 from ..sky.ephemeris import aircraft_position_i, moon_direction_from, sun_moon_at
 from ..strapdown import matmul3, shift_history, sins_step
 from ..units import ARCSEC
-from .state import MAX_STARS
 
 
 @njit(cache=True)
@@ -251,7 +250,8 @@ def star_epoch(f, w, c, rng_star):
         cache = CandidateCache(w.cache_idx, w.cache_n, w.cache_b, w.cache_r, w.cache_mag)
         n_star = observe_kernel(c.index, C_i_s, c.tan_half_fov, mags, effective, zeta_i, A_t, B_t,
                                 cache, star_idx, sensor_id, u_a)
-        n_star = min(n_star, MAX_STARS)
+        if n_star > star_idx.shape[0]:  # cannot happen: the buffer is sized from a bound on the fields
+            raise ValueError("more stars seen than the star buffer sized from the sensors' configuration holds")
         for l in range(n_star):
             for r in range(3):
                 u_r[l, r] = c.index.u[star_idx[l], r]

@@ -33,8 +33,11 @@ from ..strapdown import HIST_SIZE, WORK_ROWS
 
 N_X_MAX = N_STATES_MARKOV  # the largest filter (21 states with Gauss-Markov biases)
 EPH_WINDOW = 256  # ephemeris samples held per flight (a window that slides with the flight)
-MAX_STARS = 256  # stars per update, all sensors; far above the ~25 at M = 8.0
-MAX_CANDIDATES = 4096  # catalogue candidates of one sensor's cone query
+# the star buffers of the scratch row are sized per batch from the sensors' configuration
+# (StarSensors.star_capacity, .candidate_capacity: a bound on the stars a field can hold); these
+# are the sizes of WORK_DTYPE, the paper's 3 deg fields' (the bound: 125 per sensor at Hp 8)
+MAX_STARS = 512  # stars per update, all sensors
+MAX_CANDIDATES = 4096  # catalogue candidates of one sensor's cached cone
 
 f8, i8, b1 = np.float64, np.int64, np.uint8  # b1: a flag (numba records hold no boolean arrays)
 
@@ -58,34 +61,40 @@ FLIGHT_DTYPE = np.dtype([
     ("cmd_active", b1, (3,)), ("cmd_mag", f8, (3,)), ("cmd_guide", f8, (G_SIZE,)), ("cmd_guide_mode", i8),
 ], align=True)
 
-WORK_DTYPE = np.dtype([
-    # one IMU step
-    ("dth", f8, (3,)), ("dv", f8, (3,)), ("f_n", f8, (3,)), ("sw", f8, (WORK_ROWS, 3)), ("tw", f8, (TRUTH_WORK_ROWS, 3)),
-    # the filter's kernels (flat n_x x n_x)
-    ("F", f8, (N_X_MAX * N_X_MAX,)), ("Phi", f8, (N_X_MAX * N_X_MAX,)), ("Qd", f8, (N_X_MAX * N_X_MAX,)),
-    ("work", f8, (N_X_MAX * N_X_MAX,)),
-    ("L", f8, (N_X_MAX * N_X_MAX,)), ("hvec", f8, (N_X_MAX,)), ("kwork", f8, (2 * N_X_MAX,)),
-    ("theta_map", f8, (3, 3)), ("dv_off", f8, (3,)),
-    # frames of the update epoch
-    ("C_bn_true", f8, (3, 3)), ("C_nb_true", f8, (3, 3)), ("C_nb_ins", f8, (3, 3)), ("C_en", f8, (3, 3)),
-    ("C_ie", f8, (3, 3)), ("T3", f8, (3, 3)), ("C_ib_true", f8, (3, 3)), ("C_ib_ins", f8, (3, 3)),
-    ("C_i_s", f8, (3, 3, 3)), ("E", f8, (3, 3)), ("zeta_i", f8, (3,)), ("zeta_b", f8, (3,)),
-    # the sky the sensors face
-    ("sun_i", f8, (3,)), ("moon_r", f8, (3,)), ("moon_dir", f8, (3,)), ("r_air", f8, (3,)),
-    ("sky", f8, (3, SK_SIZE)), ("effective", b1, (3,)), ("mags", f8, (3,)),
-    # the stars of the epoch, and each sensor's cached catalogue cone (sim.star_sensor.CandidateCache:
-    # any state of it gives the same stars, so it is scratch)
-    ("cache_idx", i8, (3, MAX_CANDIDATES)), ("cache_n", i8, (3,)), ("cache_b", f8, (3, 3)), ("cache_r", f8, (3,)),
-    ("cache_mag", f8, (3,)),
-    ("star_idx", i8, (MAX_STARS,)), ("sensor_id", i8, (MAX_STARS,)),
-    ("u_a", f8, (MAX_STARS, 3)), ("u_r", f8, (MAX_STARS, 3)), ("v_meas", f8, (MAX_STARS, 3)),
-    ("v_corr", f8, (MAX_STARS, 3)), ("v_true", f8, (3,)), ("M", f8, (3, 3)), ("Y", f8, (3,)),
-    ("star_scratch", f8, (STAR_SCRATCH,)), ("star_order", i8, (3,)),
-    # feedback and record
-    ("dvel", f8, (3,)), ("dpos", f8, (3,)), ("phi", f8, (3,)), ("e2", f8, (2,)), ("e3", f8, (3,)),
-    # what the epoch found
-    ("t", f8), ("n_star", i8), ("n_meas", i8), ("nis", f8), ("counts", i8, (3,)),
-], align=True)
+def work_dtype(max_stars: int = MAX_STARS, max_candidates: int = MAX_CANDIDATES) -> np.dtype:
+    """The scratch row of one flight, its star buffers of ``max_stars`` (all sensors) and
+    ``max_candidates`` (per sensor's cached cone)."""
+    return np.dtype([
+        # one IMU step
+        ("dth", f8, (3,)), ("dv", f8, (3,)), ("f_n", f8, (3,)), ("sw", f8, (WORK_ROWS, 3)), ("tw", f8, (TRUTH_WORK_ROWS, 3)),
+        # the filter's kernels (flat n_x x n_x)
+        ("F", f8, (N_X_MAX * N_X_MAX,)), ("Phi", f8, (N_X_MAX * N_X_MAX,)), ("Qd", f8, (N_X_MAX * N_X_MAX,)),
+        ("work", f8, (N_X_MAX * N_X_MAX,)),
+        ("L", f8, (N_X_MAX * N_X_MAX,)), ("hvec", f8, (N_X_MAX,)), ("kwork", f8, (2 * N_X_MAX,)),
+        ("theta_map", f8, (3, 3)), ("dv_off", f8, (3,)),
+        # frames of the update epoch
+        ("C_bn_true", f8, (3, 3)), ("C_nb_true", f8, (3, 3)), ("C_nb_ins", f8, (3, 3)), ("C_en", f8, (3, 3)),
+        ("C_ie", f8, (3, 3)), ("T3", f8, (3, 3)), ("C_ib_true", f8, (3, 3)), ("C_ib_ins", f8, (3, 3)),
+        ("C_i_s", f8, (3, 3, 3)), ("E", f8, (3, 3)), ("zeta_i", f8, (3,)), ("zeta_b", f8, (3,)),
+        # the sky the sensors face
+        ("sun_i", f8, (3,)), ("moon_r", f8, (3,)), ("moon_dir", f8, (3,)), ("r_air", f8, (3,)),
+        ("sky", f8, (3, SK_SIZE)), ("effective", b1, (3,)), ("mags", f8, (3,)),
+        # the stars of the epoch, and each sensor's cached catalogue cone (sim.star_sensor.CandidateCache:
+        # any state of it gives the same stars, so it is scratch)
+        ("cache_idx", i8, (3, max_candidates)), ("cache_n", i8, (3,)), ("cache_b", f8, (3, 3)), ("cache_r", f8, (3,)),
+        ("cache_mag", f8, (3,)),
+        ("star_idx", i8, (max_stars,)), ("sensor_id", i8, (max_stars,)),
+        ("u_a", f8, (max_stars, 3)), ("u_r", f8, (max_stars, 3)), ("v_meas", f8, (max_stars, 3)),
+        ("v_corr", f8, (max_stars, 3)), ("v_true", f8, (3,)), ("M", f8, (3, 3)), ("Y", f8, (3,)),
+        ("star_scratch", f8, (STAR_SCRATCH,)), ("star_order", i8, (3,)),
+        # feedback and record
+        ("dvel", f8, (3,)), ("dpos", f8, (3,)), ("phi", f8, (3,)), ("e2", f8, (2,)), ("e3", f8, (3,)),
+        # what the epoch found
+        ("t", f8), ("n_star", i8), ("n_meas", i8), ("nis", f8), ("counts", i8, (3,)),
+    ], align=True)
+
+
+WORK_DTYPE = work_dtype()
 
 
 class FlightConsts(NamedTuple):
@@ -120,4 +129,4 @@ class FlightConsts(NamedTuple):
     check_every_update: bool  # the Cholesky test of P on every record row (else on each advance's last row)
 
 
-__all__ = ["FLIGHT_DTYPE", "WORK_DTYPE", "FlightConsts", "N_X_MAX", "EPH_WINDOW", "MAX_STARS", "MAX_CANDIDATES"]
+__all__ = ["FLIGHT_DTYPE", "WORK_DTYPE", "work_dtype", "FlightConsts", "N_X_MAX", "EPH_WINDOW", "MAX_STARS", "MAX_CANDIDATES"]

@@ -25,6 +25,8 @@ class Options:
     progress: bool = True
     imu: str = "paper-table2"
     extra: dict[str, Any] = field(default_factory=dict)
+    ray: bool = False  # table3, day24: the seeds as Ray tasks (hale_env.distributed), the same numbers
+    ray_address: str | None = None
 
 
 def _jsonable(x):

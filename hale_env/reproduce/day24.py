@@ -28,6 +28,14 @@ def fly_day(seed: int, sensors=None, progress=None, imu: str = "paper-table2") -
     return flight.history(), flight
 
 
+def day_summary(job) -> tuple[dict, FlightRecord | None]:
+    """A Ray task (or a local call): ``(seed, imu, keep)`` -> (the 24 h flight's hourly figures,
+    its record when ``keep``). A seed's flight depends on the seed alone: the same bits anywhere."""
+    seed, imu, keep = job
+    record, _ = fly_day(seed, imu=imu)
+    return hourly(record), (record if keep else None)
+
+
 def hourly(record: FlightRecord) -> dict:
     pos, stars, att = [], [], []
     for h in range(HOURS):
@@ -78,11 +86,19 @@ def run(opts: Options) -> dict:
     seeds = list(range(opts.seed, opts.seed + runs))
     bar = tqdm(total=runs * HOURS, disable=not opts.progress, desc="24 h flight (hours)", leave=False)
     per_seed, first, sensors = [], None, None
-    for seed in seeds:
-        record, flight = fly_day(seed, sensors, bar, imu=opts.imu)
-        sensors = flight.sensors
-        per_seed.append(hourly(record))
-        first = first or record
+    if opts.ray:
+        from ..distributed import ray_map
+
+        jobs = [(seed, opts.imu, k == 0) for k, seed in enumerate(seeds)]
+        flown = ray_map(day_summary, jobs, address=opts.ray_address, progress=bar, weights=[HOURS] * len(jobs))
+        per_seed = [h for h, _ in flown]
+        first = flown[0][1]
+    else:
+        for seed in seeds:
+            record, flight = fly_day(seed, sensors, bar, imu=opts.imu)
+            sensors = flight.sensors
+            per_seed.append(hourly(record))
+            first = first or record
     bar.close()
     keys = ("hourly_position_rmse_m", "hourly_mean_stars_per_sensor", "hourly_max_attitude_error_arcsec")
     summary = {k: np.mean([s[k] for s in per_seed], axis=0).tolist() for k in keys}

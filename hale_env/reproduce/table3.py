@@ -9,6 +9,9 @@ seed draws its own IMU errors and noise and initial errors; the two methods fly 
 
 from __future__ import annotations
 
+import functools
+from types import SimpleNamespace
+
 import numpy as np
 from scipy.stats import chi2
 from tqdm.auto import tqdm
@@ -36,6 +39,25 @@ def fly(mode: str, seed: int, sensors=None, duration_s: float = DURATION_S,
 
 
 SET_SIZE = 20
+
+
+def fly_summary(job) -> SimpleNamespace:
+    """One flight of ``(mode, seed, imu, keep)`` reduced to what Table 3 needs: its RMSEs, its
+    positive losses, its NEES series, whether P stayed positive definite and the errors finite,
+    and (``keep``) its whole record for the figures. A seed's flight depends on the seed alone, so
+    these are the same bits in this process or in a Ray worker."""
+    mode, seed, imu, keep = job
+    record, _ = fly(mode, seed, _sensors(), imu=imu)
+    return SimpleNamespace(rmse=record.rmse(), loss=record.loss[record.loss > 0].copy(),
+                           nees_position=record.nees_position.copy(), nees_attitude=record.nees_attitude.copy(),
+                           covariance_ok=bool(record.covariance_ok.all()),
+                           finite=bool(np.isfinite(record.horizontal_error_m).all()), record=record if keep else None)
+
+
+@functools.lru_cache(maxsize=1)
+def _sensors():
+    """The paper's star sensors, built once per process (the catalogue and its index)."""
+    return Flight(seed=0).sensors
 
 
 def nees_consistency(records: list[FlightRecord], set_size: int = SET_SIZE) -> dict:
@@ -123,23 +145,26 @@ def run(opts: Options) -> dict:
     seeds = list(range(opts.seed, opts.seed + runs))
     result: dict = {"seeds": seeds, "duration_s": DURATION_S, "imu": opts.imu, "paper": PAPER_TABLE3}
     first: dict[str, FlightRecord] = {}
-    sensors = None
     bar = tqdm(total=len(MODES) * runs, disable=not opts.progress, desc="Table 3: 4 h flights", leave=False)
-    for mode in MODES:
-        rmses, records = [], []
-        for seed in seeds:
-            record, flight = fly(mode, seed, sensors, imu=opts.imu)
-            sensors = flight.sensors
-            rmses.append(record.rmse())
-            records.append(record)
-            first.setdefault(mode, record)
+    jobs = [(mode, seed, opts.imu, k == 0) for mode in MODES for k, seed in enumerate(seeds)]
+    if opts.ray:
+        from ..distributed import ray_map
+
+        flown = ray_map(fly_summary, jobs, address=opts.ray_address, progress=bar)
+    else:
+        flown = []
+        for job in jobs:
+            flown.append(fly_summary(job))
             bar.update()
-        result[mode] = summarise(rmses)
-        result[mode]["loss_median"] = float(np.median(np.concatenate([r.loss[r.loss > 0] for r in records])))
-        result[mode]["covariance_ok"] = bool(all(r.covariance_ok.all() for r in records))
-        result[mode]["finite"] = bool(all(np.isfinite(r.horizontal_error_m).all() for r in records))
+    for mode in MODES:
+        done = [f for job, f in zip(jobs, flown) if job[0] == mode]
+        first[mode] = done[0].record
+        result[mode] = summarise([f.rmse for f in done])
+        result[mode]["loss_median"] = float(np.median(np.concatenate([f.loss for f in done])))
+        result[mode]["covariance_ok"] = bool(all(f.covariance_ok for f in done))
+        result[mode]["finite"] = bool(all(f.finite for f in done))
         if mode == "corrected":
-            result["consistency"] = nees_consistency(records)
+            result["consistency"] = nees_consistency(done)
     bar.close()
     result["ratio_total_position_uncorrected_to_corrected"] = (
         result["uncorrected"]["total_position_rmse_m"] / result["corrected"]["total_position_rmse_m"])

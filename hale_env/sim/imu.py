@@ -83,6 +83,10 @@ def _check_instability(instability: float, name: str, tau: float | None) -> None
 class GyroConfig(StrictModel):
     """The gyro triad, per axis, in spec-sheet units."""
 
+    non_finite_hints = {"bias_correlation_time_s": "an infinite correlation time is a random walk: give it as the "
+                        "random-walk coefficient (rate_random_walk_deg_per_h_per_sqrt_h / "
+                        "bias_random_walk_ug_per_sqrt_h) instead"}
+
     turn_on_bias_deg_per_h: float = Field(0.01, ge=0.0, le=1e5, description="1-sigma turn-on (constant) drift")
     bias_instability_deg_per_h: float = Field(0.0, ge=0.0, le=1e5,
                                               description="1-sigma of the Gauss-Markov in-run drift")
@@ -105,6 +109,10 @@ class GyroConfig(StrictModel):
 
 class AccelConfig(StrictModel):
     """The accelerometer triad, per axis, in spec-sheet units."""
+
+    non_finite_hints = {"bias_correlation_time_s": "an infinite correlation time is a random walk: give it as the "
+                        "random-walk coefficient (rate_random_walk_deg_per_h_per_sqrt_h / "
+                        "bias_random_walk_ug_per_sqrt_h) instead"}
 
     turn_on_bias_ug: float = Field(10.0, ge=0.0, le=1e6, description="1-sigma turn-on (constant) bias")
     bias_instability_ug: float = Field(0.0, ge=0.0, le=1e6, description="1-sigma of the Gauss-Markov in-run bias")

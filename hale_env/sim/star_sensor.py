@@ -147,7 +147,10 @@ class CandidateCache(NamedTuple):
     mag: np.ndarray  # (n_sensors,)
 
 
-def candidate_cache(n_sensors: int = N_SENSORS, capacity: int = 4096) -> CandidateCache:
+MIN_CANDIDATES = 4096  # the candidate cache's least size: room for the wider cone it caches between epochs
+
+
+def candidate_cache(n_sensors: int = N_SENSORS, capacity: int = MIN_CANDIDATES) -> CandidateCache:
     return CandidateCache(np.zeros((n_sensors, capacity), dtype=np.int64), np.full(n_sensors, -1, dtype=np.int64),
                           np.zeros((n_sensors, 3)), np.zeros(n_sensors), np.zeros(n_sensors))
 
@@ -169,9 +172,8 @@ def _candidates(index, j, b, radius, mag_limit, c_idx, c_n, c_b, c_r, c_mag):
         r, m = radius, mag_limit
         count = query_cone(index, b, math.cos(r), m, c_idx[j])
         if count > cap:
-            raise ValueError("a star sensor's field cone holds more catalogue stars than its candidate cache "
-                             "(hale_env.flight.state.MAX_CANDIDATES): a field or a limiting magnitude far beyond "
-                             "the paper's")
+            raise ValueError("a star sensor's field cone holds more catalogue stars than its candidate cache, "
+                             "which StarSensors sizes from the bound max_stars_in_cap: the bound is wrong")
     c_idx[j, :count].sort()
     c_n[j] = count
     c_b[j, 0], c_b[j, 1], c_b[j, 2] = b[0], b[1], b[2]
@@ -323,6 +325,54 @@ def add_direction_noise(v: np.ndarray, sigma: float, rng: np.random.Generator) -
     return out
 
 
+REFRACTION_MARGIN = 1.0 * DEG
+"""More than a star is ever moved by refraction inside the 89 deg real-zenith limit (at sea level
+about 0.6 deg at 89 deg; tests/test_star_sensor.py): the widest a field's catalogue cone grows."""
+BOUND_GRID = 0.5 * DEG  # the cap centres of :func:`max_stars_in_cap`: every point of the sky lies within this of one
+
+
+@njit(cache=True)
+def _max_in_caps(index, cos_radius, mag_limit, h):
+    """The most stars (mag <= mag_limit) in a cap of cos(radius) about any point of a grid whose
+    every point of the sphere lies within h of a grid point (bands of height <= h in declination,
+    points <= h / cos(dec) apart along each band's parallel: at most h/2 + h/2 from any point)."""
+    out = np.empty(1, np.int64)
+    b = np.empty(3)
+    best = 0
+    n_bands = int(math.ceil(math.pi / h))
+    for i in range(n_bands + 1):
+        dec = -0.5 * math.pi + i * math.pi / n_bands
+        n_ra = max(1, int(math.ceil(2.0 * math.pi * math.cos(dec) / h)))
+        for k in range(n_ra):
+            ra = 2.0 * math.pi * k / n_ra
+            b[0], b[1], b[2] = math.cos(dec) * math.cos(ra), math.cos(dec) * math.sin(ra), math.sin(dec)
+            c = query_cone(index, b, cos_radius, mag_limit, out)
+            if c > best:
+                best = c
+    return best
+
+
+_BOUNDS: dict = {}
+
+
+def max_stars_in_cap(index: StarIndex, radius: float, mag_limit: float, key=None) -> int:
+    """An upper bound, never exceeded, of the stars (mag <= mag_limit) in any cap of ``radius``
+    (rad) on the sky: the most in a cap of radius + h about the points of a grid of covering
+    radius h (:data:`BOUND_GRID`), since any cap of radius r lies inside the cap of radius r + h
+    about the grid point nearest its centre. About half a second; cached under ``key``."""
+    k = None if key is None else (key, round(radius, 12), float(mag_limit))
+    if k is not None and k in _BOUNDS:
+        return _BOUNDS[k]
+    n = int(_max_in_caps(index, math.cos(min(radius + BOUND_GRID, math.pi)), float(mag_limit), BOUND_GRID))
+    if k is not None:
+        _BOUNDS[k] = n
+    return n
+
+
+def _pow2(n: int) -> int:
+    return 1 << max(0, int(n) - 1).bit_length()
+
+
 class StarSensors:
     """The triple star sensor of one aircraft: installation, fields, magnitude cuts, refraction
     and noise, observing a :class:`~hale_env.sky.catalog.StarCatalog`.
@@ -335,7 +385,7 @@ class StarSensors:
     """
 
     def __init__(self, config: StarSensorConfig | None = None, catalog: StarCatalog | None = None,
-                 epoch_jyear: float = 2025.0, capacity: int = 4096):
+                 epoch_jyear: float = 2025.0):
         self.config = config or StarSensorConfig()
         need = max(self.config.limiting_magnitude)
         if catalog is None:
@@ -350,10 +400,17 @@ class StarSensors:
         self.tan_half_fov = np.tan(0.5 * np.asarray(self.config.fov_deg) * DEG)
         self.mag_limit = np.asarray(self.config.limiting_magnitude, dtype=float)
         self.sigma = self.config.noise_arcsec * ARCSEC
-        self._cache = candidate_cache(N_SENSORS, capacity)
-        self._star = np.empty(capacity, dtype=np.int64)
-        self._sensor = np.empty(capacity, dtype=np.int64)
-        self._u_a = np.empty((capacity, 3))
+        # the buffers, sized from the configuration (fields, limits, catalogue): never a silent cap
+        key = (catalog.epoch_jyear, catalog.mag_limit, catalog.u.shape[0])
+        self.max_stars_per_sensor = tuple(
+            max_stars_in_cap(self.index, math.atan(math.sqrt(2.0) * t) + REFRACTION_MARGIN, catalog.mag_limit, key=key)
+            for t in self.tan_half_fov)  # at the catalogue's cut: a step may raise a limit up to it
+        self.star_capacity = _pow2(max(sum(self.max_stars_per_sensor), 1))
+        self.candidate_capacity = max(MIN_CANDIDATES, _pow2(max(self.max_stars_per_sensor)))
+        self._cache = candidate_cache(N_SENSORS, self.candidate_capacity)
+        self._star = np.empty(self.star_capacity, dtype=np.int64)
+        self._sensor = np.empty(self.star_capacity, dtype=np.int64)
+        self._u_a = np.empty((self.star_capacity, 3))
 
     def boresights_b(self) -> np.ndarray:
         """Boresight unit vectors in b, shape (3, 3) (row j is sensor j)."""
@@ -406,8 +463,9 @@ class StarSensors:
             raise ValueError(f"active must name {N_SENSORS} sensors, got shape {act.shape}")
         n = observe_kernel(self.index, C_i_s, self.tan_half_fov, mags, act, zeta_i, A, B,
                            self._cache, self._star, self._sensor, self._u_a)
-        if n > self._star.shape[0]:
-            raise RuntimeError(f"{n} stars seen, more than the buffer of {self._star.shape[0]}; raise capacity")
+        if n > self._star.shape[0]:  # cannot happen: the buffer holds max_stars_per_sensor's bound
+            raise RuntimeError(f"{n} stars seen, more than the buffer of {self._star.shape[0]} sized from the "
+                               f"bound {self.max_stars_per_sensor}")
         star = self._star[:n].copy()
         sensor = self._sensor[:n].copy()
         u_a = self._u_a[:n].copy()
