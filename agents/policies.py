@@ -346,6 +346,15 @@ HAND_WRITTEN: dict[str, tuple[type, dict[str, tuple[str, type]]]] = {
     "greedy": (GreedySkyPolicy, {"margin": ("margin", float)}),
 }
 
+
+def _lookahead(env, horizon: int = 10):
+    from .lookahead import LookaheadPolicy  # a bound, not a policy: see agents/lookahead.py
+
+    return LookaheadPolicy(env, horizon=horizon)
+
+
+HAND_WRITTEN["lookahead"] = (_lookahead, {"horizon": ("horizon", int)})
+
 # name -> loader(env, arg) for specs "NAME=ARG" (e.g. a learned model "ppo=PATH"), see register_loader
 LOADERS: dict[str, Callable[[Any, str], Any]] = {}
 

@@ -1,0 +1,89 @@
+"""The clairvoyant lookahead: a bound on what any policy could do, not a policy one could fly.
+
+At each decision :class:`LookaheadPolicy` saves the environment's state
+(``env.unwrapped.get_state()``), and for every allowed action flies that action followed by
+``horizon - 1`` decisions of a default continuation (the greedy sky policy), from the saved
+state each time: the true future, the same random streams (IMU noise, star noise, altimeter)
+that the real continuation will meet. It returns the action whose rollout earned the highest
+return (the lowest index among equals) and puts the state back, so the environment continues
+exactly as if nothing had been tried. It sees what no aircraft can (its own future noise), so
+it measures the headroom above the heuristics; it costs ``n_actions x horizon`` environment
+steps per decision.
+
+With a horizon that reaches the episode's end, its return is at least the continuation's own
+on every seed (the continuation's first action is always among those tried, and each new plan
+is at least as good as the one before); ``tests/test_lookahead.py`` checks that and that a
+decision leaves the environment's continuation bit-identical.
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+from gymnasium import spaces
+
+from .policies import GreedySkyPolicy
+
+
+class LookaheadPolicy:
+    """``predict`` like every hale-env policy; ``horizon`` decisions per rollout (default 10)."""
+
+    def __init__(self, env, horizon: int = 10):
+        if not (isinstance(horizon, int) and horizon >= 1):
+            raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
+        self.env = env
+        self.unwrapped = env.unwrapped
+        self.horizon = horizon
+        self.continuation = GreedySkyPolicy(env)
+        space = env.action_space
+        if isinstance(space, spaces.Discrete):
+            self._candidates = [(int(a),) for a in range(space.n)]
+        else:
+            self._candidates = list(itertools.product(*(range(int(n)) for n in space.nvec)))
+        self._discrete = isinstance(space, spaces.Discrete)
+        self._nvec = None if self._discrete else [int(n) for n in space.nvec]
+
+    def _allowed(self, cand, mask) -> bool:
+        if self._discrete:
+            return bool(mask[cand[0]])
+        offsets = np.cumsum([0, *self._nvec[:-1]])
+        return all(mask[o + c] for o, c in zip(offsets, cand))
+
+    def _action(self, cand):
+        return cand[0] if self._discrete else np.array(cand, dtype=np.int64)
+
+    def rollout_return(self, action, state) -> float:
+        """The return of ``action`` then the continuation for ``horizon - 1`` decisions, from
+        ``state`` (the environment is left in the rollout's last state)."""
+        u = self.unwrapped
+        u.set_state(state)
+        obs, reward, term, trunc, _ = u.step(action)
+        total = float(reward)
+        for _ in range(self.horizon - 1):
+            if term or trunc:
+                break
+            a, _ = self.continuation.predict(obs, action_masks=u.action_masks())
+            obs, reward, term, trunc, _ = u.step(a)
+            total += float(reward)
+        return total
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True,
+                action_masks=None):
+        u = self.unwrapped
+        mask = np.asarray(u.action_masks() if action_masks is None else action_masks, dtype=bool).reshape(-1)
+        saved = u.get_state()
+        best, best_value = None, -np.inf
+        for cand in self._candidates:
+            if not self._allowed(cand, mask):
+                continue
+            value = self.rollout_return(self._action(cand), saved)
+            if value > best_value:
+                best, best_value = cand, value
+        u.set_state(saved)
+        if best is None:
+            raise RuntimeError("no action is allowed by the mask")
+        return self._action(best), state
+
+
+__all__ = ["LookaheadPolicy"]

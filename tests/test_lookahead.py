@@ -1,0 +1,41 @@
+"""The clairvoyant lookahead bound: never below its continuation with a horizon to the end, and
+a decision leaves the environment's future untouched."""
+
+import gymnasium
+import numpy as np
+import pytest
+
+import hale_env  # noqa: F401
+from agents.evaluate import run_episode
+from agents.lookahead import LookaheadPolicy
+from agents.policies import GreedySkyPolicy, make_policy
+
+SHORT = {"episode_s": 600.0}  # ten decisions
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_with_a_horizon_to_the_end_the_bound_is_at_least_its_continuation(seed):
+    env = gymnasium.make("hale_env/StarNav-v0", scenario="day-cruise", **SHORT)
+    greedy, _, _ = run_episode(env, GreedySkyPolicy(env), seed)
+    bound, _, _ = run_episode(env, LookaheadPolicy(env, horizon=10), seed)
+    assert bound["return"] >= greedy["return"] - 1e-9, (bound["return"], greedy["return"])
+
+
+@pytest.mark.parametrize("env_id", ["hale_env/StarNav-v0", "hale_env/StarNavJoint-v0"])
+def test_a_lookahead_decision_leaves_the_continuation_bit_identical(env_id):
+    a = gymnasium.make(env_id, scenario="day-cruise", **SHORT)
+    b = gymnasium.make(env_id, scenario="day-cruise", **SHORT)
+    obs_a, _ = a.reset(seed=4)
+    b.reset(seed=4)
+    policy = make_policy("lookahead:horizon=2", a)
+    for _ in range(3):
+        action, _ = policy.predict(obs_a, action_masks=a.unwrapped.action_masks())
+        obs_a, ra, *_ = a.step(action)
+        obs_b, rb, *_ = b.step(action)
+        assert np.array_equal(obs_a, obs_b) and ra == rb
+
+
+def test_a_bad_horizon_is_refused():
+    env = gymnasium.make("hale_env/StarNav-v0", scenario="paper-night", **SHORT)
+    with pytest.raises(ValueError, match="horizon"):
+        LookaheadPolicy(env, horizon=0)
