@@ -62,6 +62,7 @@ class StarNavCore:
         self.start_altitude = np.zeros(self.n)
         self.last = np.zeros((self.n, n_rows), RECORD_DTYPE)
         self.n_last = np.zeros(self.n, dtype=np.int64)
+        self._sky: tuple[int, np.ndarray] | None = None  # (batch.version, predicted sky) last computed
 
     # --- episodes ------------------------------------------------------------------------------
 
@@ -103,12 +104,17 @@ class StarNavCore:
         kernel = observe_batch if self.parallel else observe_serial
         kernel(self.batch.rows, self.onboard.consts, self.route, self.start_heading, self.start_altitude, self.last,
                self.n_last, out, sky, counts)
+        self._sky = (self.batch.version, sky)  # the masks that follow need this sky: kept, not recomputed
         return check_finite(out), sky, counts
 
     def predicted_sky(self) -> np.ndarray:
-        """(N, 3, SK_SIZE): each flight's sensors' predicted sky now (the onboard model)."""
+        """(N, 3, SK_SIZE): each flight's sensors' predicted sky now (the onboard model); the one
+        the last observations() computed while the flights have not changed since."""
+        if self._sky is not None and self._sky[0] == self.batch.version:
+            return self._sky[1].copy()
         sky = np.empty((self.n, N_SENSORS, SK_SIZE))
         (sky_batch if self.parallel else sky_serial)(self.batch.rows, self.onboard.consts, sky)
+        self._sky = (self.batch.version, sky.copy())
         return sky
 
     def masks(self, sky: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:

@@ -98,6 +98,9 @@ class FlightBatch:
         self.work_dtype = work_dtype(self.sensors.star_capacity, self.sensors.candidate_capacity)
         self._work = np.zeros(self.n, self.work_dtype)
         self._work["cache_n"] = -1  # the sensors' candidate caches start empty
+        # counts every change of the flights' state (start, advance, set_state, set_ephemeris): a
+        # value computed from the rows (the onboard model's predicted sky) is current while it holds
+        self.version = 0
         self.seeds = [None] * self.n
         self.ephemerides: list[Ephemeris | EphemerisStream | None] = [None] * self.n
         self._eph_first = np.zeros(self.n, dtype=np.int64)  # sample index of each window's first entry
@@ -111,6 +114,7 @@ class FlightBatch:
         start (``start``: lat_deg, lon_deg, h_m, heading_deg, default the plan's), its IMU's
         drawn errors, the INS with the initial errors of Sec. 5.3.1 and the filter's P0; with
         ``sky``, its ephemeris (the real sun and moon, and the Earth's rotation angle at t0)."""
+        self.version += 1
         cfg = self.config
         if self.sky and ephemeris is None:
             raise ValueError("this batch flies under the real sky: start() needs the flight's ephemeris")
@@ -180,6 +184,7 @@ class FlightBatch:
     def set_ephemeris(self, i: int, ephemeris: Ephemeris | EphemerisStream) -> None:
         """Fly flight i under another sky from now on (the same table layout: tests and what-ifs);
         the Earth rotation angle at t0 stays the flight's."""
+        self.version += 1
         if not self.sky:
             raise ValueError("this batch flies without a sky (night): it has no ephemeris to replace")
         self.ephemerides[i] = ephemeris
@@ -224,6 +229,7 @@ class FlightBatch:
         or None to fly the plan's segments.
 
         Returns (records (N, rows) of RECORD_DTYPE, rows written (N,), 0 for a flight left alone)."""
+        self.version += 1
         n_steps = self.steps_for(seconds)
         N = self.n
         run = np.ones(N, dtype=np.uint8) if which is None else np.asarray(which, dtype=np.uint8)
@@ -282,6 +288,7 @@ class FlightBatch:
 
     def set_state(self, i: int, state: dict[str, Any]) -> None:
         """Put back what :meth:`get_state` returned (for this batch's configuration)."""
+        self.version += 1
         self.rows[i] = state["row"]
         self.seeds[i] = state["seed"]
         self.ephemerides[i] = state["ephemeris"]
