@@ -6,13 +6,17 @@ import subprocess
 import venv
 from pathlib import Path
 
+from venv_helpers import borrow_site_packages  # tests/venv_helpers.py
+
 REPO = Path(__file__).resolve().parent.parent
 RLLIB_GYMNASIUM = "1.2.2"
+
 
 
 def test_the_envs_pass_their_tests_on_the_gymnasium_rllib_pins(tmp_path):
     env_dir = tmp_path / "venv"
     venv.create(env_dir, system_site_packages=True, with_pip=True)
+    borrow_site_packages(env_dir)
     python = str(env_dir / "bin" / "python")
     out = subprocess.run([python, "-m", "pip", "install", "--quiet", f"gymnasium=={RLLIB_GYMNASIUM}"],
                          capture_output=True, text=True, timeout=600)

@@ -11,8 +11,11 @@ import venv
 import zipfile
 from pathlib import Path
 
+from venv_helpers import borrow_site_packages  # tests/venv_helpers.py
+
 
 REPO = Path(__file__).resolve().parent.parent
+
 
 
 def test_pyproject_lists_every_package_of_the_tree():
@@ -66,6 +69,7 @@ def test_the_wheel_installs_in_a_fresh_venv_and_runs_from_outside_the_repository
     # borrowed from this interpreter's, and the wheel goes in without them (--no-deps)
     env_dir = tmp_path / "venv"
     venv.create(env_dir, system_site_packages=True, with_pip=True)
+    borrow_site_packages(env_dir)
     python = env_dir / "bin" / "python"
     _run([python, "-m", "pip", "install", "--no-deps", "--no-index", "--quiet", str(wheel)], cwd=tmp_path)
     site = _run([python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=tmp_path).strip()
