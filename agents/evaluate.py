@@ -47,15 +47,14 @@ def build_policy(spec, env):
     or a (name, factory) pair whose factory(env) builds a policy of your own."""
     from .policies import make_policy
 
+    name = build_name(spec)
     if not isinstance(spec, str):
-        name, factory = spec
-        return str(name), factory(env)
+        return name, spec[1](env)
     if "=" in spec.split(":", 1)[0]:  # NAME=PATH (options of a hand-written policy follow a colon)
-        name, path = spec.split("=", 1)
         from .sb3 import SB3Policy
 
-        return name, SB3Policy.load(path, env)
-    return spec.split(":")[0], make_policy(spec, env)
+        return name, SB3Policy.load(spec.split("=", 1)[1], env)
+    return name, make_policy(spec, env)
 
 
 def build_name(spec) -> str:
@@ -211,9 +210,8 @@ RAY_CHUNK = 5  # episodes per Ray task: one environment and one policy built per
 
 
 def _episodes_task(job):
-    """A Ray task: ``(env_id, scenario, overrides, spec, seeds)`` -> [(metrics, t, err)] per seed."""
-    import hale_env  # noqa: F401  (registers the ids in the worker)
-
+    """A Ray task: ``(env_id, scenario, overrides, spec, seeds)`` -> [(metrics, t, err)] per seed
+    (this module's import of hale_env registers the ids in the worker)."""
     env_id, scenario, overrides, spec, seeds = job
     env = gymnasium.make(env_id, scenario=scenario, **overrides)
     _, policy = build_policy(spec, env)

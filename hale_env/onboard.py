@@ -24,7 +24,6 @@ attitudes), and :func:`turned_about_vertical` the attitude a heading change lead
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple, Sequence
 
 import numpy as np

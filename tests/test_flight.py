@@ -3,7 +3,6 @@ honesty, determinism, and robustness to sensors going blind."""
 
 import numpy as np
 import pytest
-from scipy.stats import chi2
 
 from hale_env.config import ConfigError
 from hale_env.flight import Flight, FlightConfig

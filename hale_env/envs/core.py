@@ -94,9 +94,9 @@ class StarNavCore:
 
     # --- the aircraft's view -------------------------------------------------------------------
 
-    def observations(self, which: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def observations(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(observations (N, N_OBS) float32, predicted sky (N, 3, SK_SIZE), predicted stars (N, 3))
-        of every flight now (rows not in ``which`` are computed too: cheap, and never used)."""
+        of every flight now."""
         N = self.n
         out = np.empty((N, N_OBS))
         sky = np.empty((N, N_SENSORS, SK_SIZE))

@@ -169,7 +169,6 @@ class StarNavEnv(gym.Env):
         self._renderer = None
         self._ended = False
         self._history: dict[str, list] = {}
-        self._last_out: dict | None = None
 
     # --- gymnasium API ------------------------------------------------------------------------
 
@@ -182,7 +181,6 @@ class StarNavEnv(gym.Env):
         self.core.reset_flight(0, self.np_random)
         self.flight = Flight.view(self.core.batch, 0)
         self._history = {k: [] for k in ("t", "error", "stars", "cost", "active")}
-        self._last_out = None
         return self._observation(), self.core.info_reset(0)
 
     def step(self, action):
@@ -192,7 +190,6 @@ class StarNavEnv(gym.Env):
             raise RuntimeError("the episode has ended (terminated or truncated): call reset() before step()")
         out = self.core.step([action], np.ones(1, dtype=bool))
         self._ended = bool(out["terminated"][0] or out["truncated"][0])
-        self._last_out = out
         info = self.core.info(0, out)
         self._remember(info)
         if self.render_mode == "human":
@@ -248,8 +245,7 @@ class StarNavEnv(gym.Env):
         self.core.set_state(0, state["core"], self.np_random)
         self.flight = Flight.view(self.core.batch, 0)
         self._history = {k: list(v) for k, v in state["history"].items()}
-        self._ended = bool(state.get("ended", False))
-        self._last_out = None
+        self._ended = bool(state["ended"])
 
     # --- the aircraft's own view (for hand-written policies: never the truth) ----------------------
 

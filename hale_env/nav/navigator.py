@@ -39,7 +39,6 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-import numpy as np
 from numba import njit
 from pydantic import Field
 

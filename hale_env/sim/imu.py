@@ -48,7 +48,6 @@ navigator sees.
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
