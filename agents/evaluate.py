@@ -6,8 +6,10 @@ Every policy answers ``predict(observation, state, episode_start, deterministic,
 like a Stable-Baselines3 model (:mod:`agents.policies`, :mod:`agents.sb3`). Each one flies the
 episodes of seeds START .. START+N-1 (default START = 100000, never a training seed: training
 uses 0 .. 9999 and its evaluation callback 10000 .. 99999). Per episode: the mean and the final
-horizontal position error (m), the attitude RMSE (arcsec), the return, the exclusion cost and
-the stars seen per update. The table gives each metric's mean with a 95 % bootstrap interval
+horizontal position error (m), the attitude RMSE (arcsec), the return, the cost (the sum of the
+scenario's named costs, ``reward.cost_terms``), the route's cost (intervals spent outside the
+corridor), whether the episode stayed inside the corridor throughout (1 or 0; its mean is the
+share of episodes that kept the constraint), the sensor-hours run and the stars seen per update. The table gives each metric's mean with a 95 % bootstrap interval
 (percentile, 10 000 resamples of the episodes) and, since all policies fly the same seeds, the
 paired difference from the fixed schedule with its own bootstrap interval.
 """
@@ -26,9 +28,12 @@ from tqdm.auto import tqdm
 
 import hale_env  # noqa: F401  (registers the ids)
 
-METRICS = ("mean_position_error_m", "final_position_error_m", "attitude_rmse_arcsec", "return", "cost", "stars")
+METRICS = ("mean_position_error_m", "final_position_error_m", "attitude_rmse_arcsec", "return", "cost", "cost_route",
+           "within_corridor", "power_sensor_h", "stars")
 METRIC_LABELS = {"mean_position_error_m": "mean pos err m", "final_position_error_m": "final pos err m",
-                 "attitude_rmse_arcsec": "att RMSE \"", "return": "return", "cost": "cost", "stars": "stars/update"}
+                 "attitude_rmse_arcsec": "att RMSE \"", "return": "return", "cost": "cost",
+                 "cost_route": "route cost", "within_corridor": "in corridor", "power_sensor_h": "sensor-h",
+                 "stars": "stars/update"}
 DEFAULT_SEED = 100_000
 BOOTSTRAP = 10_000
 
@@ -43,17 +48,24 @@ class EpisodeResult:
 
 
 def build_policy(spec, env):
-    """A policy from its spec: fixed, greedy, random (with :options), NAME=PATH for a saved model,
-    or a (name, factory) pair whose factory(env) builds a policy of your own."""
+    """A policy from its spec: fixed, greedy, random (with :options), NAME=PATH for a saved model
+    (an SB3 ``PATH.zip``; ``rllib=PATH``, or any NAME with a folder PATH, for an RLlib checkpoint's
+    run folder, :class:`agents.rllib.RLlibPolicy`, needing the [rllib] extra), or a (name, factory)
+    pair whose factory(env) builds a policy of your own."""
     from .policies import make_policy
 
     name = build_name(spec)
     if not isinstance(spec, str):
         return name, spec[1](env)
     if "=" in spec.split(":", 1)[0]:  # NAME=PATH (options of a hand-written policy follow a colon)
+        path = spec.split("=", 1)[1]
+        if name == "rllib" or Path(path).is_dir():
+            from .rllib import RLlibPolicy
+
+            return name, RLlibPolicy.load(path, env)
         from .sb3 import SB3Policy
 
-        return name, SB3Policy.load(spec.split("=", 1)[1], env)
+        return name, SB3Policy.load(path, env)
     return name, make_policy(spec, env)
 
 
@@ -72,7 +84,7 @@ def run_episode(env, policy, seed: int) -> tuple[dict, np.ndarray, np.ndarray]:
         policy.reset_episode(seed)
     obs, _ = env.reset(seed=seed)
     state, start = None, True
-    t, err, mean_err, att, rew, cost, stars = [], [], [], [], [], [], []
+    t, err, mean_err, att, rew, cost, route, power, stars = [], [], [], [], [], [], [], [], []
     done = False
     while not done:
         mask = env.unwrapped.action_masks()
@@ -86,6 +98,8 @@ def run_episode(env, policy, seed: int) -> tuple[dict, np.ndarray, np.ndarray]:
         att.append(info["attitude_rms_arcsec"])
         rew.append(reward)
         cost.append(info["cost"])
+        route.append(info["cost_route"])
+        power.append(info["cost_power"])
         stars.append(float(np.sum(info["stars_per_sensor"])))
     metrics = {
         "mean_position_error_m": float(np.mean(mean_err)),
@@ -93,6 +107,9 @@ def run_episode(env, policy, seed: int) -> tuple[dict, np.ndarray, np.ndarray]:
         "attitude_rmse_arcsec": float(np.sqrt(np.mean(np.square(att)))),
         "return": float(np.sum(rew)),
         "cost": float(np.sum(cost)),
+        "cost_route": float(np.sum(route)),
+        "within_corridor": float(np.sum(route) == 0.0),
+        "power_sensor_h": float(np.sum(power)) / 3600.0,
         "stars": float(np.mean(stars)),
         "terminated": bool(terminated),
         "steps": len(t),
@@ -110,6 +127,25 @@ def bootstrap_ci(values, rng: np.random.Generator, n: int = BOOTSTRAP) -> tuple[
     return float(lo), float(hi)
 
 
+IQM_METRICS = ("mean_position_error_m", "return")
+
+
+def iqm_ci(values, rng: np.random.Generator, n: int = BOOTSTRAP) -> tuple[float, float, float]:
+    """(interquartile mean, 95 % bootstrap interval): the mean of the middle half of the episodes
+    (``scipy.stats.trim_mean(x, 0.25)``), the statistic "Deep RL at the Edge of the Statistical
+    Precipice" (Agarwal et al. 2021) recommends as robust to outlying episodes yet efficient; the
+    interval resamples the episodes (one task: rliable's stratified bootstrap is this)."""
+    from scipy.stats import trim_mean
+
+    v = np.asarray(values, dtype=float)
+    iqm = float(trim_mean(v, 0.25))
+    if v.size < 2:
+        return iqm, iqm, iqm
+    stats = trim_mean(v[rng.integers(0, v.size, size=(n, v.size))], 0.25, axis=1)
+    lo, hi = np.percentile(stats, [2.5, 97.5])
+    return iqm, float(lo), float(hi)
+
+
 def summarise(results: list[EpisodeResult], reference: str = "fixed", seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
     names = list(dict.fromkeys(r.policy for r in results))
@@ -122,6 +158,10 @@ def summarise(results: list[EpisodeResult], reference: str = "fixed", seed: int 
             vals = [r.metrics[m] for r in eps]
             entry[m] = float(np.mean(vals))
             entry["ci95"][m] = bootstrap_ci(vals, rng)
+        entry["iqm"] = {}
+        for m in IQM_METRICS:
+            iqm, lo, hi = iqm_ci([r.metrics[m] for r in eps], rng)
+            entry["iqm"][m] = {"value": iqm, "ci95": [lo, hi]}
         entry["terminated_episodes"] = int(sum(r.metrics["terminated"] for r in eps))
         if reference in by and name != reference:
             ref = {r.seed: r for r in by[reference]}
@@ -151,6 +191,11 @@ def format_summary(summary: dict) -> str:
             row.append(f"{e[m]:.4g} [{lo:.4g}, {hi:.4g}]")
         rows.append(row)
     lines = ["mean [95 % bootstrap interval] over episodes", format_table(header, rows)]
+    iqm_rows = [[name] + [f"{e['iqm'][m]['value']:.4g} [{e['iqm'][m]['ci95'][0]:.4g}, {e['iqm'][m]['ci95'][1]:.4g}]"
+                          for m in IQM_METRICS] for name, e in summary["policies"].items() if "iqm" in e]
+    if iqm_rows:
+        lines += ["", "interquartile mean [95 % bootstrap interval] over episodes",
+                  format_table(["policy"] + [METRIC_LABELS[m] for m in IQM_METRICS], iqm_rows)]
     if ref is not None:
         prow = []
         for name, e in summary["policies"].items():
@@ -169,6 +214,35 @@ def format_summary(summary: dict) -> str:
                             for n, e in summary["policies"].items() if "paired_vs_" + ref in e)
             lines.append(f"mean position error relative to {ref}: {rel}")
     return "\n".join(lines)
+
+
+def plot_profile(results: list[EpisodeResult], path: Path, metric: str = "mean_position_error_m") -> None:
+    """The performance profile (Agarwal et al. 2021) of each policy: the fraction of its episodes
+    whose ``metric`` is at most tau, against tau, with the 95 % bootstrap band of that fraction."""
+    from hale_env.reproduce.common import pyplot
+
+    plt = pyplot()
+    names = list(dict.fromkeys(r.policy for r in results))
+    values = {n: np.sort([r.metrics[metric] for r in results if r.policy == n]) for n in names}
+    every = np.concatenate(list(values.values()))
+    taus = np.linspace(0.0, float(np.percentile(every, 99)) * 1.05, 200)
+    rng = np.random.default_rng(0)
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for k, name in enumerate(names):
+        v = values[name]
+        frac = (v[None, :] <= taus[:, None]).mean(axis=1)
+        boot = v[rng.integers(0, v.size, size=(2000, v.size))]
+        fb = (boot[:, None, :] <= taus[None, :, None]).mean(axis=2)
+        ax.plot(taus, frac, color=f"C{k}", label=name)
+        ax.fill_between(taus, *np.percentile(fb, [2.5, 97.5], axis=0), color=f"C{k}", alpha=0.15)
+    ax.set_xlabel(f"tau: {METRIC_LABELS[metric]}")
+    ax.set_ylabel("fraction of episodes at or below tau")
+    ax.set_title("performance profile (95 % bootstrap band)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 def plot(results: list[EpisodeResult], path_time: Path, path_box: Path) -> None:
@@ -223,12 +297,14 @@ def _episodes_task(job):
 def evaluate(env_id: str, scenario: str, policies: list, episodes: int = 30, seed: int = DEFAULT_SEED,
              overrides: dict | None = None, progress: bool = True, out_dir: str | Path = "results",
              json_path: str | Path | None = None, csv_path: str | Path | None = None, make_plots: bool = True,
-             ray: bool = False, ray_address: str | None = None) -> dict:
+             ray: bool = False, ray_address: str | None = None, reference: str | None = None) -> dict:
     """Run every policy on the same seeds; print the table; write JSON, CSV and plots.
 
     ``ray=True``: the episodes run as Ray tasks (:mod:`hale_env.distributed`; a local Ray, or the
     cluster at ``ray_address``), :data:`RAY_CHUNK` episodes of one policy per task; the numbers
-    are the local run's, bit for bit."""
+    are the local run's, bit for bit. ``reference``: the policy the paired differences are taken
+    from (default the fixed schedule, when it is evaluated; the best heuristic, say, to test a
+    learned agent against it)."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     if not policies:
@@ -244,6 +320,8 @@ def evaluate(env_id: str, scenario: str, policies: list, episodes: int = 30, see
     names = [b[0] for b in built]
     if len(set(names)) != len(names):
         raise ValueError(f"policy names must differ, got {names}")
+    if reference is not None and reference not in names:
+        raise ValueError(f"the reference policy {reference!r} is not among the policies {names}")
     bar = tqdm(total=len(built) * episodes, disable=not progress, desc="evaluating (episodes)")
     if ray or ray_address is not None:
         from hale_env.distributed import ray_map
@@ -265,7 +343,7 @@ def evaluate(env_id: str, scenario: str, policies: list, episodes: int = 30, see
                 bar.update()
             env.close()
     bar.close()
-    summary = summarise(results, reference="fixed")
+    summary = summarise(results, reference=reference or "fixed")
     summary.update({"env_id": env_id, "scenario": scenario, "episodes": episodes, "seed_start": seed,
                     "policy_specs": [p if isinstance(p, str) else p[0] for p in policies], "seconds": time.perf_counter() - t0})
     print(f"{env_id} on {scenario}, {episodes} episodes, seeds {seed}..{seed + episodes - 1} "
@@ -284,10 +362,11 @@ def evaluate(env_id: str, scenario: str, policies: list, episodes: int = 30, see
             w.writerow([r.policy, r.seed, *(r.metrics[m] for m in METRICS), r.metrics["terminated"], r.metrics["steps"]])
     print(f"wrote {jp}\nwrote {cp}")
     if make_plots:
-        p1, p2 = out_dir / "evaluation_time.png", out_dir / "evaluation_box.png"
+        p1, p2, p3 = out_dir / "evaluation_time.png", out_dir / "evaluation_box.png", out_dir / "evaluation_profile.png"
         plot(results, p1, p2)
-        print(f"wrote {p1}\nwrote {p2}")
+        plot_profile(results, p3)
+        print(f"wrote {p1}\nwrote {p2}\nwrote {p3}")
     return summary
 
 
-__all__ = ["evaluate", "summarise", "bootstrap_ci", "run_episode", "build_policy", "METRICS", "DEFAULT_SEED"]
+__all__ = ["evaluate", "summarise", "bootstrap_ci", "iqm_ci", "plot_profile", "run_episode", "build_policy", "METRICS", "DEFAULT_SEED"]

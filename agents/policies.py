@@ -216,6 +216,36 @@ class RandomPolicy(Policy):
         return self._draw(allowed)
 
 
+def corridor_allowed(env, allowed: np.ndarray) -> np.ndarray:
+    """``allowed`` without the manoeuvres predicted to leave the route's corridor in the next
+    interval T, by the aircraft's estimated offset x from the planned track and lag L behind the
+    planned position: the offsets end at x -+ V T sin(heading_offset) and lag V T (1 -
+    cos(heading_offset)) more; the weave (its heading command alternating by +-amplitude every
+    half period P) swings by up to its peak-to-peak V sin(amplitude) P / 2 from x and lags
+    V T (1 - cos(amplitude)) more; hold_route (it steers back to the track), climb and descend
+    stay. Both limits are shrunk by three times the navigator's own 1-sigma horizontal position
+    error (the truth's offsets differ from the estimated ones by the navigation error). No
+    corridor: unchanged."""
+    u = env.unwrapped
+    sc = u.scenario
+    if sc.route.corridor_km is None:
+        return allowed
+    out = np.array(allowed, dtype=bool)
+    x, lag = u.estimated_route_offsets()
+    m = sc.manoeuvre
+    margin = 3.0 * math.hypot(*u.position_sigma_m())
+    v, T, limit = sc.flight.plan.speed_mps, sc.decision_interval_s, 1000.0 * sc.route.corridor_km - margin
+    lag_limit = math.inf if sc.route.lag_km is None else 1000.0 * sc.route.lag_km - margin
+    off, amp = m.heading_offset_deg * DEG, m.weave_amplitude_deg * DEG
+    shift = v * T * math.sin(off)
+    swing = v * math.sin(amp) * m.weave_period_s / 2.0
+    off_lag_ok = lag + v * T * (1.0 - math.cos(off)) <= lag_limit
+    out[MANOEUVRES.index("offset_left")] &= abs(x - shift) <= limit and off_lag_ok
+    out[MANOEUVRES.index("offset_right")] &= abs(x + shift) <= limit and off_lag_ok
+    out[MANOEUVRES.index("weave")] &= abs(x) + swing <= limit and lag + v * T * (1.0 - math.cos(amp)) <= lag_limit
+    return out
+
+
 def prefer_hold(scores: np.ndarray, allowed: np.ndarray, margin: float = MANOEUVRE_MARGIN) -> int:
     """The manoeuvre to fly: the allowed one with the highest score (the lowest index among
     equals), unless hold_route is allowed and the best gains less than ``margin`` over it."""
@@ -334,6 +364,7 @@ class GreedySkyPolicy(Policy):
         return int(min(candidates, key=lambda k: (-stars[k], excluded[k], -size[k], k)))
 
     def choose_manoeuvre(self, allowed):
+        allowed = corridor_allowed(self.env, allowed)
         return prefer_hold(self.manoeuvre_scores(allowed), allowed, self.margin)
 
 
@@ -354,6 +385,15 @@ def _lookahead(env, horizon: int = 10):
 
 
 HAND_WRITTEN["lookahead"] = (_lookahead, {"horizon": ("horizon", int)})
+
+
+def _info_greedy(env):
+    from .info_greedy import InfoGreedyPolicy  # the one-step information-driven manager
+
+    return InfoGreedyPolicy(env)
+
+
+HAND_WRITTEN["info-greedy"] = (_info_greedy, {})
 
 # name -> loader(env, arg) for specs "NAME=ARG" (e.g. a learned model "ppo=PATH"), see register_loader
 LOADERS: dict[str, Callable[[Any, str], Any]] = {}
@@ -407,4 +447,4 @@ def make_policy(spec: str, env):
 
 
 __all__ = ["Policy", "FixedSchedulePolicy", "RandomPolicy", "GreedySkyPolicy", "make_policy", "register_loader",
-           "known_policies", "prefer_hold", "turned_about_vertical", "MANOEUVRE_MARGIN", "HAND_WRITTEN", "LOADERS"]
+           "known_policies", "prefer_hold", "corridor_allowed", "turned_about_vertical", "MANOEUVRE_MARGIN", "HAND_WRITTEN", "LOADERS"]

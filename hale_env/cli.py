@@ -96,6 +96,20 @@ def _override(text: str) -> tuple[str, object]:
         raise argparse.ArgumentTypeError(f"the value of {key!r} is not YAML: {exc}") from None
 
 
+class _Given(argparse.Action):
+    """Store the value and remember that the flag was given (``namespace.given``), so that a
+    flag of one training backend given to the other is an error rather than ignored."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        setattr(namespace, self.dest, values)
+        given = set(getattr(namespace, "given", None) or ())
+        namespace.given = given | {self.option_strings[0]}
+
+
+# the flags of `hale-env train` that only Stable-Baselines3 runs use
+SB3_ONLY_TRAIN_FLAGS = ("--config", "--eval-freq", "--eval-episodes", "--checkpoint-freq")
+
+
 class OneLineParser(argparse.ArgumentParser):
     """argparse with its errors as one line on stderr (``prog: error: ...``, exit status 2); the
     usage stays behind ``--help``."""
@@ -131,13 +145,18 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument("--address", default=None, metavar="ADDR",
                      help="a Ray cluster to join (auto: the one `ray start --head` started here); implies --ray")
 
-    tr = sub.add_parser("train", help="train a Stable-Baselines3 agent (needs the [rl] extra)",
+    tr = sub.add_parser("train", help="train a Stable-Baselines3 agent (needs the [rl] extra) or an RLlib PPO agent "
+                                      "(--backend rllib, needs the [rllib] extra)",
                         description="Train PPO, A2C, DQN or MaskablePPO on a hale-env environment with the "
                                     "hyperparameters of configs/agents/ALGO.yaml; writes OUT/RUN/final_model.zip, "
                                     "best_model.zip, checkpoints and metadata (with this command line), and "
                                     "TensorBoard logs in OUT/tb. Seeds: training SEED ... SEED+N_ENVS-1, "
-                                    "evaluation SEED+10000.")
-    tr.add_argument("--algo", required=True, choices=TRAIN_ALGOS, help="the algorithm")
+                                    "evaluation SEED+10000. With --backend rllib: RLlib's PPO (new API stack, "
+                                    "action masking) on --num-env-runners env runners of --n-envs environments "
+                                    "each; writes OUT/RUN/checkpoint/ and OUT/RUN/checkpoint.json.")
+    tr.add_argument("--backend", choices=("sb3", "rllib"), default="sb3",
+                    help="sb3: Stable-Baselines3 (default); rllib: RLlib's PPO (needs the [rllib] extra)")
+    tr.add_argument("--algo", required=True, choices=TRAIN_ALGOS, help="the algorithm (with --backend rllib: ppo)")
     tr.add_argument("--env", required=True, type=_env_id, metavar="ID",
                     help="environment id: hale_env/StarNav-v0, hale_env/StarNavManoeuvre-v0 or hale_env/StarNavJoint-v0 "
                          "(the hale_env/ prefix may be left off)")
@@ -147,23 +166,28 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the run (default 0)")
     tr.add_argument("--n-envs", type=_positive_int, default=8, metavar="K",
                     help="environments stepped together (default 8; with --vec subproc, one process each: as many "
-                         "as cores)")
+                         "as cores); with --backend rllib, the environments of each env runner")
+    tr.add_argument("--num-env-runners", type=_non_negative_int, default=None, metavar="N",
+                    help="--backend rllib only: RLlib env runners, one Ray actor each (default 1; 0 samples in "
+                         "the driver)")
     tr.add_argument("--out", type=Path, default=Path("agents/runs"), metavar="DIR",
                     help="folder of the runs and of the TensorBoard logs (default agents/runs)")
-    tr.add_argument("--config", type=_existing_file, default=None, metavar="PATH",
+    tr.add_argument("--config", type=_existing_file, default=None, metavar="PATH", action=_Given,
                     help="hyperparameter YAML (default configs/agents/ALGO.yaml)")
     tr.add_argument("--override", type=_override, action="append", default=None, metavar="KEY=VALUE",
                     help="a scenario override, repeatable (episode_s=3600, flight.navigator.mode=uncorrected)")
-    tr.add_argument("--eval-freq", type=_positive_int, default=20_000, metavar="N",
+    tr.add_argument("--eval-freq", type=_positive_int, default=20_000, metavar="N", action=_Given,
                     help="evaluate every N timesteps (default 20000)")
-    tr.add_argument("--eval-episodes", type=_positive_int, default=5, metavar="N",
+    tr.add_argument("--eval-episodes", type=_positive_int, default=5, metavar="N", action=_Given,
                     help="episodes per evaluation (default 5)")
-    tr.add_argument("--checkpoint-freq", type=_positive_int, default=50_000, metavar="N",
+    tr.add_argument("--checkpoint-freq", type=_positive_int, default=50_000, metavar="N", action=_Given,
                     help="save a checkpoint every N timesteps (default 50000)")
     tr.add_argument("--vec", choices=("native", "subproc", "dummy"), default="native",
                     help="native: the native vector environment, every flight in one numba call over "
                          "NUMBA_NUM_THREADS threads (default); subproc: one process per environment; dummy: one "
-                         "after the other in this process. All three fly the same episodes for the same seed")
+                         "after the other in this process. All three fly the same episodes for the same seed. With "
+                         "--backend rllib, each env runner's: native, or Gymnasium's async (subproc) or sync "
+                         "(dummy) vector env")
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     ev = sub.add_parser("evaluate", help="evaluate policies on the same held-out seeds (needs the [rl] extra)",
@@ -175,8 +199,11 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--scenario", required=True, type=_scenario, metavar="NAME", help="scenario name or YAML path")
     ev.add_argument("--policies", required=True, metavar="LIST",
                     help="comma-separated: fixed, greedy, random (with :key=value options, e.g. random:seed=1), "
-                         "NAME=PATH for a saved model (ppo=agents/models/ppo.zip)")
+                         "NAME=PATH for a saved Stable-Baselines3 model (ppo=agents/models/ppo.zip), rllib=PATH "
+                         "for an RLlib checkpoint (its run folder OUT/RUN; needs the [rllib] extra)")
     ev.add_argument("--episodes", type=_positive_int, default=30, metavar="N", help="episodes per policy (default 30)")
+    ev.add_argument("--reference", default=None, metavar="NAME",
+                    help="the policy the paired differences are taken from (default fixed, when evaluated)")
     ev.add_argument("--seed", type=_non_negative_int, default=100_000, metavar="START",
                     help="first seed (default 100000: never a training seed)")
     ev.add_argument("--override", type=_override, action="append", default=None, metavar="KEY=VALUE",
@@ -209,8 +236,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     try:
         evaluate(args.env, args.scenario, policies, episodes=args.episodes, seed=args.seed, overrides=overrides,
                  progress=not args.no_progress, out_dir=args.out, json_path=args.json_path, csv_path=args.csv_path,
-                 make_plots=not args.no_plot, ray=args.ray, ray_address=args.address)
-    except (ConfigError, FileNotFoundError, ValueError) as exc:
+                 make_plots=not args.no_plot, ray=args.ray, ray_address=args.address, reference=args.reference)
+    except (ConfigError, FileNotFoundError, ValueError, ImportError) as exc:  # ImportError: rllib=PATH without [rllib]
         print(f"hale-env evaluate: {_one_line(exc)}", file=sys.stderr)
         return 2
     return 0
@@ -240,6 +267,11 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _train(args: argparse.Namespace, argv: list[str]) -> int:
+    if args.backend == "rllib":
+        return _train_rllib(args, argv)
+    if args.num_env_runners is not None:
+        print("hale-env train: --num-env-runners applies to --backend rllib only", file=sys.stderr)
+        return 2
     try:
         import sb3_contrib  # noqa: F401  (agents.train imports these only when it trains)
         import stable_baselines3  # noqa: F401
@@ -255,6 +287,46 @@ def _train(args: argparse.Namespace, argv: list[str]) -> int:
     except (ConfigError, FileNotFoundError) as exc:
         print(f"hale-env train: {_one_line(exc)}", file=sys.stderr)
         return 2
+
+
+def _train_rllib(args: argparse.Namespace, argv: list[str]) -> int:
+    if args.algo != "ppo":
+        print(f"hale-env train: --backend rllib trains --algo ppo only, got {args.algo!r}", file=sys.stderr)
+        return 2
+    sb3_only = [f for f in SB3_ONLY_TRAIN_FLAGS if f in (getattr(args, "given", None) or ())]
+    if sb3_only:
+        print(f"hale-env train: {', '.join(sb3_only)} appl{'y' if len(sb3_only) > 1 else 'ies'} to --backend sb3 "
+              f"only", file=sys.stderr)
+        return 2
+    try:
+        from agents.rllib import require_rllib, train_rllib
+
+        require_rllib()
+    except ImportError as exc:  # the [rllib] extra is missing
+        cause = exc.__cause__ or exc
+        print(f"hale-env train --backend rllib needs the [rllib] extra (pip install -e \".[rllib]\"; it pins "
+              f"gymnasium==1.2.2): {_one_line(cause)}", file=sys.stderr)
+        return 2
+    import json
+
+    vector = {"native": "native", "dummy": "sync", "subproc": "async"}[args.vec]
+    runners = 1 if args.num_env_runners is None else args.num_env_runners
+    path = train_rllib(args.env, args.scenario, args.timesteps, seed=args.seed, num_env_runners=runners,
+                       out_dir=args.out, overrides=dict(args.override or []), progress=not args.no_progress,
+                       n_envs=args.n_envs, vector=vector, argv=["hale-env", *argv])
+    meta = json.loads((path.parent / "checkpoint.json").read_text())
+    print(f"rllib ppo on {meta['env_id']} ({meta['scenario']}): {meta['timesteps']} timesteps in "
+          f"{meta['train_seconds']:.1f} s ({meta['timesteps_per_s']:.0f} timesteps/s), "
+          f"{runners} env runner{'s' if runners != 1 else ''} of {args.n_envs} env{'s' if args.n_envs != 1 else ''}")
+    print(f"checkpoint: {path}")
+    import shlex
+
+    words = shlex.split(meta["command"])
+    overrides = "".join(f" --override {shlex.quote(value)}" for flag, value in zip(words, words[1:])
+                        if flag == "--override")
+    print(f"evaluate:   hale-env evaluate --env {meta['env_id']} --scenario {shlex.quote(meta['scenario'])}{overrides} "
+          f"--policies {shlex.quote(f'fixed,rllib={path.parent}')}")
+    return 0
 
 
 def _one_line(exc: BaseException) -> str:

@@ -79,6 +79,34 @@ class LegConfig(StrictModel):
     altitude_offset_m: float = Field(0.0, ge=-5000.0, le=5000.0)
 
 
+class RouteConfig(StrictModel):
+    """The route: its legs (a bare list of legs is read as ``legs``) and the corridor that moves
+    with the planned position (hale_env.envs.route): at most ``corridor_km`` across the planned
+    ground track and, if ``lag_km`` is set, at most ``lag_km`` behind or ahead of the planned
+    position (a time-based corridor: the aircraft flies at constant airspeed, so a lag once run up
+    stays). ``cost_route`` is the fraction of an interval the truth spends outside it; no corridor
+    (None): ``cost_route`` is 0 and ``hold_route`` never turns back to the track."""
+
+    legs: tuple[LegConfig, ...] = Field(default_factory=lambda: (LegConfig(duration_s=14400.0),), min_length=1)
+    corridor_km: float | None = Field(None, gt=0.0, le=1000.0, description="half-width of the corridor, km")
+    lag_km: float | None = Field(None, gt=0.0, le=10000.0, description="the most behind or ahead of the planned "
+                                                                        "position, km (None: no limit)")
+
+    @model_validator(mode="after")
+    def _lag_needs_corridor(self):
+        if self.lag_km is not None and self.corridor_km is None:
+            raise ValueError("route.lag_km needs route.corridor_km")
+        return self
+
+    @model_validator(mode="before")
+    @classmethod
+    def _legs_alone(cls, data):
+        return {"legs": data} if isinstance(data, (list, tuple)) else data
+
+
+COST_TERMS = ("sun", "moon", "horizon", "route", "power")
+
+
 class ManoeuvreConfig(StrictModel):
     """The manoeuvre primitives (see the environment's docstring)."""
 
@@ -94,11 +122,24 @@ class ManoeuvreConfig(StrictModel):
 
 class RewardConfig(StrictModel):
     """reward = -(position_weight * mean horizontal error of the interval in km
-    + attitude_weight * RMS attitude error of the interval in arcsec + cost_weight * cost)."""
+    + attitude_weight * RMS attitude error of the interval in arcsec + cost_weight * cost
+    + route_weight * cost_route + power_weight * cost_power); ``cost`` sums the costs named by
+    ``cost_terms`` (of sun, moon, horizon, route, power; each is also in ``info`` alone)."""
 
     position_weight: float = Field(1.0, ge=0.0)
     attitude_weight: float = Field(0.0, ge=0.0)
     cost_weight: float = Field(0.0, ge=0.0)
+    route_weight: float = Field(0.0, ge=0.0, description="per unit of cost_route (the fraction of the interval "
+                                                         "spent outside the corridor)")
+    power_weight: float = Field(0.0, ge=0.0, description="per sensor-second run (cost_power)")
+    cost_terms: tuple[Literal["sun", "moon", "horizon", "route", "power"], ...] = Field(
+        ("sun", "moon"), description="the costs that ``cost`` sums")
+
+    @model_validator(mode="after")
+    def _distinct(self):
+        if len(set(self.cost_terms)) != len(self.cost_terms):
+            raise ValueError(f"cost_terms {list(self.cost_terms)} names a cost twice")
+        return self
 
 
 class ScenarioConfig(StrictModel):
@@ -115,7 +156,7 @@ class ScenarioConfig(StrictModel):
     schedule_period_s: float = Field(14400.0, gt=0.0)
     start: StartConfig = Field(default_factory=StartConfig)
     fixed_start_utc: dt.datetime | None = Field(None, description="a fixed start instead of the drawn date and hour")
-    route: tuple[LegConfig, ...] = Field(default_factory=lambda: (LegConfig(duration_s=14400.0),), min_length=1)
+    route: RouteConfig = Field(default_factory=RouteConfig)
     repeat_route: bool = Field(True, description="fly the legs again when they run out")
     episode_s: float = Field(14400.0, gt=0.0, le=7 * 86400.0)
     decision_interval_s: float = Field(60.0, gt=0.0, le=3600.0)
@@ -135,6 +176,10 @@ class ScenarioConfig(StrictModel):
         upd = self.flight.navigator.update_interval_s
         if abs(self.decision_interval_s / upd - round(self.decision_interval_s / upd)) > 1e-9:
             raise ValueError(f"decision_interval_s must be a whole number of navigator.update_interval_s ({upd})")
+        if "route" in self.reward.cost_terms and self.route.corridor_km is None:
+            raise ValueError("reward.cost_terms names route but the route has no corridor (route.corridor_km)")
+        if self.reward.route_weight > 0.0 and self.route.corridor_km is None:
+            raise ValueError("reward.route_weight > 0 but the route has no corridor (route.corridor_km)")
         if self.altitude_min_m >= self.altitude_max_m:
             raise ValueError("altitude_min_m must be below altitude_max_m")
         if self.flight.sky_model == "background" and self.sky != "real":
@@ -218,12 +263,13 @@ def draw_start(cfg: ScenarioConfig, rng: np.random.Generator) -> dict:
 
 def route_command(cfg: ScenarioConfig, t: float, start: dict) -> tuple[float, float]:
     """The route's (heading_deg, altitude_m) at time t since the start."""
-    total = sum(leg.duration_s for leg in cfg.route)
+    legs = cfg.route.legs
+    total = sum(leg.duration_s for leg in legs)
     if cfg.repeat_route:
         t = math.fmod(t, total)
     acc = 0.0
-    leg = cfg.route[-1]
-    for candidate in cfg.route:
+    leg = legs[-1]
+    for candidate in legs:
         if t < acc + candidate.duration_s:
             leg = candidate
             break
@@ -231,5 +277,5 @@ def route_command(cfg: ScenarioConfig, t: float, start: dict) -> tuple[float, fl
     return (start["heading_deg"] + leg.heading_offset_deg) % 360.0, start["altitude_m"] + leg.altitude_offset_m
 
 
-__all__ = ["ScenarioConfig", "StartConfig", "LegConfig", "ManoeuvreConfig", "RewardConfig", "load_scenario",
+__all__ = ["ScenarioConfig", "StartConfig", "LegConfig", "RouteConfig", "COST_TERMS", "ManoeuvreConfig", "RewardConfig", "load_scenario",
            "draw_start", "route_command", "solar_start_utc", "SCENARIO_DIR"]

@@ -17,7 +17,7 @@ from hale_env.envs import ENV_IDS
 from hale_env.envs.star_nav import MANOEUVRES, N_OBS, OBSERVATION_LAYOUT, StarNavEnv, sensor_sets
 from hale_env.scenario import load_scenario
 
-SCENARIOS = ("paper-night", "day-cruise", "dawn-24h")
+SCENARIOS = ("paper-night", "day-cruise", "day-cruise-south", "dawn-24h")
 SHORT = {"episode_s": 600.0}  # ten decisions, for the tests that run whole episodes
 
 
@@ -201,7 +201,7 @@ def test_sensor_sets_respect_the_budget():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"scenario": "no-such-scenario"}, "known scenarios: dawn-24h, day-cruise, paper-night"),
+    ({"scenario": "no-such-scenario"}, "known scenarios: dawn-24h, day-cruise, day-cruise-south, paper-night"),
     ({"scenario": "day-cruise", "max_active_sensors": 4}, "max_active_sensors"),
     ({"scenario": "day-cruise", "decision_interval_s": 7.0}, "episode_s"),
     ({"scenario": "day-cruise", "flight": {"navigator": {"mode": "exact"}}}, r"flight\.navigator\.mode"),

@@ -476,7 +476,7 @@ def test_make_policy_reads_the_specs_and_names_what_it_knows():
         make_policy("fixed:period=2.5", env)
     with pytest.raises(ValueError, match="positive integer"):
         make_policy("fixed:period=0", env)
-    assert set(HAND_WRITTEN) == {"fixed", "random", "greedy", "lookahead"}
+    assert set(HAND_WRITTEN) == {"fixed", "random", "greedy", "lookahead", "info-greedy"}
 
 
 def test_a_registered_loader_builds_name_equals_path_specs(monkeypatch):

@@ -341,3 +341,74 @@ def test_the_cli_needs_no_rl_extra_until_train_runs():
             "sys.exit(f'imported {bad}' if bad else 0)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+# --- the RLlib backend's command line (RLlib itself runs in tests/rllib_checks.py, on its pins) ---
+
+RLLIB = ["train", "--backend", "rllib", "--algo", "ppo", "--env", "StarNav-v0", "--scenario", "day-cruise",
+         "--timesteps", "64"]
+
+
+def test_cli_train_backend_defaults_to_sb3_and_parses_rllibs_flags():
+    args = build_parser().parse_args(["train", "--algo", "ppo", "--env", SENSORS, "--scenario", "day-cruise",
+                                      "--timesteps", "10"])
+    assert (args.backend, args.num_env_runners) == ("sb3", None)
+    args = build_parser().parse_args([*RLLIB, "--num-env-runners", "2", "--n-envs", "4"])
+    assert (args.backend, args.num_env_runners, args.n_envs) == ("rllib", 2, 4)
+    with pytest.raises(SystemExit):
+        build_parser().parse_args([*RLLIB, "--backend", "ray"])
+
+
+def _fails_with(capsys, argv, says) -> None:
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0], err
+
+
+def test_cli_train_num_env_runners_is_an_error_with_sb3(capsys):
+    _fails_with(capsys, ["train", "--algo", "ppo", "--env", "StarNav-v0", "--scenario", "day-cruise", "--timesteps",
+                         "10", "--num-env-runners", "2"], "--num-env-runners applies to --backend rllib only")
+
+
+@pytest.mark.parametrize("algo", ["a2c", "dqn", "maskable-ppo"])
+def test_cli_train_rllib_trains_ppo_only(capsys, algo):
+    _fails_with(capsys, [*RLLIB, "--algo", algo], f"--backend rllib trains --algo ppo only, got '{algo}'")
+
+
+def test_cli_train_rllib_refuses_the_sb3_only_flags_naming_them(capsys, tmp_path):
+    _fails_with(capsys, [*RLLIB, "--eval-freq", "100"], "--eval-freq applies to --backend sb3 only")
+    _fails_with(capsys, [*RLLIB, "--checkpoint-freq", "100", "--config", _config(tmp_path, "ppo")],
+                "--config, --checkpoint-freq apply to --backend sb3 only")
+
+
+def _without_rllib(monkeypatch):
+    import agents.rllib
+
+    def missing():
+        try:
+            raise ModuleNotFoundError("No module named 'tree'")
+        except ModuleNotFoundError as exc:
+            raise ImportError(f"RLlib training needs the [rllib] extra ({agents.rllib.INSTALL}): {exc}") from exc
+
+    monkeypatch.setattr(agents.rllib, "require_rllib", missing)
+
+
+def test_cli_train_rllib_without_rllib_is_one_line_saying_what_to_install(capsys, monkeypatch, tmp_path):
+    _without_rllib(monkeypatch)
+    _fails_with(capsys, [*RLLIB, "--out", str(tmp_path)], 'needs the [rllib] extra (pip install -e ".[rllib]"')
+    assert not any(tmp_path.iterdir()), "nothing is written before RLlib is there"
+
+
+def test_cli_evaluate_an_rllib_policy_without_rllib_is_one_line(capsys, monkeypatch, tmp_path):
+    _without_rllib(monkeypatch)
+    _fails_with(capsys, ["evaluate", "--env", "StarNav-v0", "--scenario", "day-cruise", "--policies",
+                         f"fixed,rllib={tmp_path}", "--episodes", "1", "--out", str(tmp_path), "--no-plot",
+                         "--no-progress"], 'hale-env[rllib]')
+
+
+def test_the_rllib_module_imports_without_rllib():
+    """agents.rllib imports ray only inside its functions: importing it needs no [rllib] extra."""
+    code = ("import sys, agents.rllib as r; bad = [m for m in ('ray.rllib', 'ray.tune') if m in sys.modules]; "
+            "sys.exit(f'imported {bad}' if bad else 0)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr

@@ -13,9 +13,13 @@ with the same seeds and actions give the same bits.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
+
+from ..earth import radii
+from ..nav.kalman import IDX_POS
 
 from ..flight import RECORD_DTYPE, FlightBatch
 from ..onboard import OnboardModel
@@ -27,7 +31,9 @@ from ..sim.trajectory import S_POS, S_T
 from ..sky.ephemeris import EphemerisStream
 from ..units import DEG
 from .actions import MANOEUVRES, N_MANOEUVRES, action_type, sensor_sets
-from .observation import N_OBS, check_finite, observe_batch, observe_serial, route_table, sky_batch, sky_serial
+from .observation import (N_OBS, check_finite, observe_batch, observe_serial, route_at, route_table, sky_batch,
+                          sky_serial, track_offset)
+from .route import PL_LAT, PL_LON, PL_SIZE, capture_heading_offset_deg, interval_offsets, interval_offsets_serial, plan_start
 
 CLIMB, DESCEND = MANOEUVRES.index("climb"), MANOEUVRES.index("descend")
 
@@ -61,6 +67,10 @@ class StarNavCore:
         self.start_heading = np.zeros(self.n)
         self.start_altitude = np.zeros(self.n)
         self.last = np.zeros((self.n, n_rows), RECORD_DTYPE)
+        self.plans = np.zeros((self.n, PL_SIZE))  # each flight's planned position now (hale_env.envs.route)
+        self.speed_mps = float(sc.flight.plan.speed_mps)
+        self.corridor_m = None if sc.route.corridor_km is None else 1000.0 * sc.route.corridor_km
+        self.lag_limit_m = np.inf if sc.route.lag_km is None else 1000.0 * sc.route.lag_km
         self.n_last = np.zeros(self.n, dtype=np.int64)
         self._sky: tuple[int, np.ndarray] | None = None  # (batch.version, predicted sky) last computed
 
@@ -86,6 +96,7 @@ class StarNavCore:
         self.route_alt_offset[i] = 0.0
         self.start_heading[i] = start["heading_deg"]
         self.start_altitude[i] = start["altitude_m"]
+        self.plans[i] = plan_start(start["lat_deg"], start["lon_deg"])
         self.n_last[i] = 0
         return start
 
@@ -102,8 +113,8 @@ class StarNavCore:
         sky = np.empty((N, N_SENSORS, SK_SIZE))
         counts = np.empty((N, N_SENSORS), dtype=np.int64)
         kernel = observe_batch if self.parallel else observe_serial
-        kernel(self.batch.rows, self.onboard.consts, self.route, self.start_heading, self.start_altitude, self.last,
-               self.n_last, out, sky, counts)
+        kernel(self.batch.rows, self.onboard.consts, self.route, self.start_heading, self.start_altitude, self.plans,
+               self.last, self.n_last, out, sky, counts)
         self._sky = (self.batch.version, sky)  # the masks that follow need this sky: kept, not recomputed
         return check_finite(out), sky, counts
 
@@ -153,6 +164,11 @@ class StarNavCore:
         heading, weave = route_heading, 0.0
         if name == "hold_route":
             self.route_alt_offset[i] = 0.0
+            if self.corridor_m is not None:  # past half the corridor, back towards the track (own estimate)
+                x = self.estimated_offsets(i)[0]
+                if abs(x) > 0.5 * self.corridor_m:
+                    heading = (route_heading + capture_heading_offset_deg(x, self.speed_mps,
+                                                                          m.heading_offset_deg)) % 360.0
         elif name == "offset_left":
             heading = route_heading - m.heading_offset_deg
         elif name == "offset_right":
@@ -170,6 +186,24 @@ class StarNavCore:
                         weave_period_s=m.weave_period_s, weave_t0_s=0.0, bank_max_deg=m.bank_max_deg,
                         pitch_max_deg=m.pitch_max_deg, roll_rate_deg_s=m.roll_rate_deg_s,
                         pitch_rate_deg_s=m.pitch_rate_deg_s).vector()
+
+    def estimated_offsets(self, i: int) -> tuple[float, float]:
+        """Flight i's (offset right of its planned track, lag behind its planned position) now, m,
+        by its navigator's position."""
+        pos = self.batch.rows["pos_ins"][i]
+        heading, h = route_at(self.route, self.time(i), self.start_heading[i], self.start_altitude[i])
+        cross, along = track_offset(pos[0], pos[1], self.plans[i, PL_LAT], self.plans[i, PL_LON], h, heading * DEG)
+        return float(cross), float(-along)
+
+    def position_sigma_m(self, i: int) -> tuple[float, float]:
+        """Flight i's filter's 1-sigma (north, east) position error now, m."""
+        row = self.batch.rows[i]
+        n = int(row["n_x"])
+        P = row["P"][:n * n].reshape(n, n)
+        lat, h = row["pos_ins"][0], row["pos_ins"][2]
+        R_M, R_N = radii(lat)
+        return (math.sqrt(max(P[IDX_POS, IDX_POS], 0.0)) * (R_M + h),
+                math.sqrt(max(P[IDX_POS + 1, IDX_POS + 1], 0.0)) * (R_N + h) * math.cos(lat))
 
     def step(self, actions, which: np.ndarray) -> dict[str, Any]:
         """Fly the flights ``which`` (N,) bool selects one decision interval under ``actions``
@@ -202,14 +236,22 @@ class StarNavCore:
         for i in np.flatnonzero(which):
             self.last[i, :written[i]] = records[i, :written[i]]
             self.n_last[i] = written[i]
-        out = self._outcome(records, written, which)
+        cross = np.zeros(records.shape)
+        along = np.zeros(records.shape)
+        (interval_offsets if self.parallel else interval_offsets_serial)(
+            self.plans, records["t"], records["truth_position"], written, which, self.route, self.start_heading,
+            self.start_altitude, self.speed_mps, cross, along)
+        out = self._outcome(records, written, which, cross, along)
+        out.update(cross_track_m=cross[:, -1].copy(), along_track_lag_m=-along[:, -1])
         out.update(sensor_set=sensor_index, manoeuvre=manoeuvre, active=active, records=records, written=written)
         return out
 
-    def _outcome(self, records: np.ndarray, written: np.ndarray, which: np.ndarray) -> dict[str, Any]:
+    def _outcome(self, records: np.ndarray, written: np.ndarray, which: np.ndarray, cross: np.ndarray,
+                 along: np.ndarray) -> dict[str, Any]:
         """The interval's costs, reward and end of each flight (the rows of an interval all have
-        the same length, (decision interval) / (update interval))."""
-        costs = self._costs(records)
+        the same length, (decision interval) / (update interval); ``cross`` and ``along`` their
+        truth's offsets from the planned position)."""
+        costs = self._costs(records, cross, along)
         reward, att_rms, mean_err = self._reward(records, costs)
         diverged, envelope = self._terminated(records, reward)
         terminated = (diverged | envelope) & which
@@ -218,24 +260,34 @@ class StarNavCore:
                 "diverged": diverged & which, "envelope_broken": envelope & which, "attitude_rms_arcsec": att_rms,
                 "mean_horizontal_error_m": mean_err, **costs}
 
-    def _costs(self, records: np.ndarray) -> dict[str, np.ndarray]:
+    def _costs(self, records: np.ndarray, cross: np.ndarray, along: np.ndarray) -> dict[str, np.ndarray]:
         """The Safety-Gymnasium style costs of the interval: sensor-fractions of the interval spent
-        running inside the sun's, the moon's and the horizon's zones; ``cost`` sums sun and moon."""
+        running inside the sun's, the moon's and the horizon's zones; the fraction of it the truth
+        spent outside the route's corridor, across or along (``cost_route``); the sensor-seconds run
+        (``cost_power``); ``cost`` sums those the scenario names (``reward.cost_terms``)."""
         on = records["sensor_on"].view(bool)
-        cost_sun = np.mean(np.sum(on & records["in_sun"].view(bool), axis=2), axis=1)
-        cost_moon = np.mean(np.sum(on & records["in_moon"].view(bool), axis=2), axis=1)
-        cost_horizon = np.mean(np.sum(on & records["low_elevation"].view(bool), axis=2), axis=1)
-        return {"cost_sun": cost_sun, "cost_moon": cost_moon, "cost_horizon": cost_horizon, "cost": cost_sun + cost_moon}
+        costs = {
+            "cost_sun": np.mean(np.sum(on & records["in_sun"].view(bool), axis=2), axis=1),
+            "cost_moon": np.mean(np.sum(on & records["in_moon"].view(bool), axis=2), axis=1),
+            "cost_horizon": np.mean(np.sum(on & records["low_elevation"].view(bool), axis=2), axis=1),
+            "cost_route": (np.zeros(self.n) if self.corridor_m is None else
+                           np.mean((np.abs(cross) > self.corridor_m) | (np.abs(along) > self.lag_limit_m), axis=1)),
+            "cost_power": np.sum(on, axis=(1, 2)) * self.scenario.flight.navigator.update_interval_s,
+        }
+        costs["cost"] = sum(costs[f"cost_{name}"] for name in self.scenario.reward.cost_terms) + np.zeros(self.n)
+        return costs
 
     def _reward(self, records: np.ndarray, costs: dict[str, np.ndarray]):
         """-(position_weight * mean horizontal error in km + attitude_weight * RMS attitude error
-        in arcsec + cost_weight * cost) over the interval (``scenario.reward``); also the RMS
+        in arcsec + cost_weight * cost + route_weight * cost_route + power_weight * cost_power)
+        over the interval (``scenario.reward``); also the RMS
         attitude error and the mean horizontal error."""
         err = records["horizontal_error_m"]
         mean_err = np.mean(err, axis=1)
         att_rms = np.sqrt(np.mean(np.sum(records["attitude_error_arcsec"] ** 2, axis=2), axis=1))
         w = self.scenario.reward
-        reward = -(w.position_weight * (mean_err / 1000.0) + w.attitude_weight * att_rms + w.cost_weight * costs["cost"])
+        reward = -(w.position_weight * (mean_err / 1000.0) + w.attitude_weight * att_rms + w.cost_weight * costs["cost"]
+                   + w.route_weight * costs["cost_route"] + w.power_weight * costs["cost_power"])
         return reward, att_rms, mean_err
 
     def _terminated(self, records: np.ndarray, reward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -272,7 +324,11 @@ class StarNavCore:
             "cost_sun": float(out["cost_sun"][i]),
             "cost_moon": float(out["cost_moon"][i]),
             "cost_horizon": float(out["cost_horizon"][i]),
+            "cost_route": float(out["cost_route"][i]),
+            "cost_power": float(out["cost_power"][i]),
             "cost": float(out["cost"][i]),
+            "cross_track_m": float(out["cross_track_m"][i]),
+            "along_track_lag_m": float(out["along_track_lag_m"][i]),
             "diverged": bool(out["diverged"][i]),
             "envelope_broken": bool(out["envelope_broken"][i]),
         }
@@ -280,7 +336,8 @@ class StarNavCore:
     def info_reset(self, i: int) -> dict[str, Any]:
         s = self.starts[i]
         return {"time_s": 0.0, "start_utc": s["utc"].isoformat(), "lat_deg": s["lat_deg"], "lon_deg": s["lon_deg"],
-                "heading_deg": s["heading_deg"], "cost_sun": 0.0, "cost_moon": 0.0, "cost": 0.0}
+                "heading_deg": s["heading_deg"], "cost_sun": 0.0, "cost_moon": 0.0, "cost_horizon": 0.0,
+                "cost_route": 0.0, "cost_power": 0.0, "cost": 0.0, "cross_track_m": 0.0, "along_track_lag_m": 0.0}
 
     # --- state ------------------------------------------------------------------------------------
 
@@ -289,7 +346,7 @@ class StarNavCore:
         its generator's state (small, picklable)."""
         return {"flight": self.batch.get_state(i), "start": self.starts[i], "steps": int(self.steps[i]),
                 "alt_cmd": float(self.alt_cmd[i]), "route_alt_offset": float(self.route_alt_offset[i]),
-                "last": self.last[i, :self.n_last[i]].copy(),
+                "last": self.last[i, :self.n_last[i]].copy(), "plan": self.plans[i].copy(),
                 "rng": None if self.rng[i] is None else self.rng[i].bit_generator.state}
 
     def set_state(self, i: int, state: dict[str, Any], rng: np.random.Generator) -> None:
@@ -301,6 +358,7 @@ class StarNavCore:
         self.steps[i] = state["steps"]
         self.alt_cmd[i] = state["alt_cmd"]
         self.route_alt_offset[i] = state["route_alt_offset"]
+        self.plans[i] = state["plan"]
         m = state["last"].shape[0]
         self.last[i, :m] = state["last"]
         self.n_last[i] = m

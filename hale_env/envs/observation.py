@@ -42,6 +42,9 @@ _GLOBAL = [
     ("moon_illuminated_fraction", 0.0, 1.0, "illuminated fraction of the moon (0 without a moon)"),
     ("route_heading_offset_rad", -math.pi, math.pi, "route heading - estimated heading, wrapped, rad"),
     ("route_altitude_offset", -10.0, 10.0, "(route altitude - estimated altitude) / 1 km"),
+    ("route_cross_track", -11.0, 11.0, "sign(x) log(1 + |x| / 1 km), x the estimated position's offset right of "
+                                       "the planned ground track (hale_env.envs.route)"),
+    ("route_along_track_lag", -11.0, 11.0, "the same of the estimated position's lag behind the planned position"),
 ]
 _PER_SENSOR = [
     ("sun_angle", 0.0, 1.0, "angle of the boresight from the sun / pi (1: no sun)"),
@@ -77,6 +80,7 @@ P_SUN, P_MOON, P_EL, P_MAG, P_EXCL, P_PRED, P_STARS, P_ON = (PER_SENSOR[name] fo
     "sun_angle", "moon_angle", "elevation_rad", "limiting_magnitude", "excluded", "log1p_predicted_stars",
     "stars_last", "on_last"))
 I_NIS, I_STAR_FRAC = INDEX["log1p_nis_last"], INDEX["star_update_fraction_last"]
+I_CROSS, I_LAG = INDEX["route_cross_track"], INDEX["route_along_track_lag"]
 LOW = np.array([lo for _, lo, _, _ in OBSERVATION_LAYOUT], dtype=np.float32)
 HIGH = np.array([hi for _, _, hi, _ in OBSERVATION_LAYOUT], dtype=np.float32)
 
@@ -115,9 +119,9 @@ class RouteTable(NamedTuple):
 
 
 def route_table(scenario: ScenarioConfig) -> RouteTable:
-    return RouteTable(float(scenario.episode_s), np.array([leg.duration_s for leg in scenario.route], dtype=float),
-                      np.array([leg.heading_offset_deg for leg in scenario.route], dtype=float),
-                      np.array([leg.altitude_offset_m for leg in scenario.route], dtype=float),
+    return RouteTable(float(scenario.episode_s), np.array([leg.duration_s for leg in scenario.route.legs], dtype=float),
+                      np.array([leg.heading_offset_deg for leg in scenario.route.legs], dtype=float),
+                      np.array([leg.altitude_offset_m for leg in scenario.route.legs], dtype=float),
                       bool(scenario.repeat_route))
 
 
@@ -147,7 +151,24 @@ def _wrap_pi(a):
 
 
 @njit(cache=True)
-def observe_row(f, oc, rt, start_heading_deg, start_altitude_m, last, n_last, out, sky, counts):
+def _signed_log_km(x_m):
+    return math.copysign(math.log1p(abs(x_m) / 1000.0), x_m)
+
+
+@njit(cache=True)
+def track_offset(lat, lon, lat_p, lon_p, h_p, psi):
+    """(cross, along), m: the offset of (lat, lon) from the planned position (lat_p, lon_p, h_p)
+    in the plan's level frame turned to the planned heading psi (rad): right of the track, ahead."""
+    R_M, R_N = radii(lat_p)
+    d_lon = lon - lon_p
+    d_lon -= 2.0 * math.pi * math.floor(d_lon / (2.0 * math.pi) + 0.5)
+    dn = (lat - lat_p) * (R_M + h_p)
+    de = d_lon * (R_N + h_p) * math.cos(lat_p)
+    return -dn * math.sin(psi) + de * math.cos(psi), dn * math.cos(psi) + de * math.sin(psi)
+
+
+@njit(cache=True)
+def observe_row(f, oc, rt, start_heading_deg, start_altitude_m, plan, last, n_last, out, sky, counts):
     """The observation of the flight in row ``f`` into ``out`` (N_OBS), the predicted sky into
     ``sky`` (3, SK_SIZE) and the predicted stars into ``counts``: the estimate and its covariance,
     time, the sun and moon seen through the estimated attitude and position, the route, per
@@ -191,6 +212,9 @@ def observe_row(f, oc, rt, start_heading_deg, start_altitude_m, last, n_last, ou
     route_heading, route_alt = route_at(rt, t, start_heading_deg, start_altitude_m)
     out[I_ROUTE_HEADING] = _wrap_pi(route_heading * DEG - psi)
     out[I_ROUTE_ALT] = (route_alt - h) / 1000.0
+    cross, along = track_offset(lat, lon, plan[0], plan[1], route_alt, route_heading * DEG)
+    out[I_CROSS] = _signed_log_km(cross)
+    out[I_LAG] = _signed_log_km(-along)
     for j in range(3):
         base = SENSOR_BLOCK + j * N_PER_SENSOR
         out[base + P_SUN] = sky[j, SK_SUN_ANGLE] / math.pi
@@ -223,9 +247,10 @@ def observe_row(f, oc, rt, start_heading_deg, start_altitude_m, last, n_last, ou
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def observe_batch(rows, oc, rt, start_heading_deg, start_altitude_m, last, n_last, out, sky, counts):
+def observe_batch(rows, oc, rt, start_heading_deg, start_altitude_m, plans, last, n_last, out, sky, counts):
     """:func:`observe_row` for every flight of ``rows``, in parallel (``last`` (N, R) the records
-    of the last interval, ``n_last`` (N,) their rows)."""
+    of the last interval, ``n_last`` (N,) their rows, ``plans`` (N, 3) the planned positions now,
+    hale_env.envs.route)."""
     (index, C_b_s, tan_half_fov, mag_limit, schedule, schedule_period_s, use_background, bg_params, excl_params,
      sky_on) = oc
     (u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start, band_height_rad) = index
@@ -236,17 +261,17 @@ def observe_batch(rows, oc, rt, start_heading_deg, start_altitude_m, last, n_las
                                       band_height_rad), C_b_s, tan_half_fov, mag_limit, schedule, schedule_period_s,
                             use_background, bg_params, excl_params, sky_on)
         rti = RouteTable(episode_s, leg_s, leg_heading_deg, leg_altitude_m, repeat)
-        observe_row(rows[k], oci, rti, start_heading_deg[k], start_altitude_m[k], last[k], n_last[k], out[k], sky[k],
-                    counts[k])
+        observe_row(rows[k], oci, rti, start_heading_deg[k], start_altitude_m[k], plans[k], last[k], n_last[k], out[k],
+                    sky[k], counts[k])
 
 
 @njit(cache=True, nogil=True)
-def observe_serial(rows, oc, rt, start_heading_deg, start_altitude_m, last, n_last, out, sky, counts):
+def observe_serial(rows, oc, rt, start_heading_deg, start_altitude_m, plans, last, n_last, out, sky, counts):
     """:func:`observe_batch` without threads (a batch of one: a process that has run no parallel
     region stays safe to fork)."""
     for i in range(rows.shape[0]):
-        observe_row(rows[i], oc, rt, start_heading_deg[i], start_altitude_m[i], last[i], n_last[i], out[i], sky[i],
-                    counts[i])
+        observe_row(rows[i], oc, rt, start_heading_deg[i], start_altitude_m[i], plans[i], last[i], n_last[i], out[i],
+                    sky[i], counts[i])
 
 
 @njit(cache=True)
@@ -291,5 +316,5 @@ def check_finite(obs: np.ndarray) -> np.ndarray:
 
 
 __all__ = ["OBSERVATION_LAYOUT", "N_OBS", "INDEX", "LOW", "HIGH", "observation_bounds", "SENSOR_BLOCK", "PER_SENSOR", "layout_table",
-           "RouteTable", "route_table", "route_at", "observe_row", "observe_batch", "observe_serial", "sky_row",
+           "RouteTable", "route_table", "route_at", "track_offset", "observe_row", "observe_batch", "observe_serial", "sky_row",
            "sky_serial", "sky_batch", "check_finite"]

@@ -80,7 +80,8 @@ class StarNavEnv(gym.Env):
     ``manoeuvre.pitch_max_deg``, altitude kept within ``altitude_min_m``-``altitude_max_m``):
 
     ==  ============  ===================================================================
-    0   hold_route    fly the route's heading and altitude
+    0   hold_route    fly the route's heading and altitude; past half the route's corridor (by
+                      the aircraft's own estimate) turn back towards the planned track
     1   offset_left   fly the route heading minus ``heading_offset_deg`` (30 deg)
     2   offset_right  fly the route heading plus ``heading_offset_deg``
     3   weave         S-turns about the route heading, +-``weave_amplitude_deg``, period ``weave_period_s``
@@ -115,10 +116,20 @@ class StarNavEnv(gym.Env):
     0.01 per arcsec (1" as 10 m), the error that answers a sensor choice at once. The truth errors
     are in ``info``.
 
-    Safety cost (``info``, Safety-Gymnasium style): ``cost_sun`` and ``cost_moon`` are, summed
-    over the sensors, the fraction of the interval a sensor ran inside the sun's or the moon's
-    exclusion zone; ``cost = cost_sun + cost_moon``. ``cost_horizon`` likewise for the horizon
-    zone (reported, not in ``cost``). It enters the reward only with ``reward.cost_weight``.
+    ``reward.route_weight * cost_route + reward.power_weight * cost_power`` enter it when the
+    scenario weights them (``day-cruise``: an interval outside the corridor weighs as 1 km of
+    error).
+
+    Costs (``info``, Safety-Gymnasium style): ``cost_sun`` and ``cost_moon`` are, summed over the
+    sensors, the fraction of the interval a sensor ran inside the sun's or the moon's exclusion
+    zone, ``cost_horizon`` likewise for the horizon zone; ``cost_route`` the fraction of the
+    interval the truth spent outside the route's corridor (``route.corridor_km`` across the
+    planned ground track, ``route.lag_km`` behind or ahead of the planned position;
+    :mod:`hale_env.envs.route`), ``cost_power`` the sensor-seconds run. ``cost`` sums those the
+    scenario names (``reward.cost_terms``, default sun and moon). ``info`` also carries the
+    truth's ``cross_track_m`` (right of the planned track) and ``along_track_lag_m`` (behind the
+    planned position) at the interval's end; the observation carries the navigator's estimates
+    of both.
 
     Starting State
     --------------
@@ -143,8 +154,9 @@ class StarNavEnv(gym.Env):
     Version History
     ---------------
     * v0: initial release (not yet published; during its development the observation gained
-      ``sensor_*_log1p_predicted_stars``, 41 -> 44 elements, and models saved before load with an
-      "observation space differs" error).
+      ``sensor_*_log1p_predicted_stars``, 41 -> 44 elements, then ``route_cross_track`` and
+      ``route_along_track_lag``, 44 -> 46, and models saved before load with an "observation
+      space differs" error).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}
@@ -293,6 +305,20 @@ class StarNavEnv(gym.Env):
         if self.flight is None:
             raise RuntimeError("call reset() first")
         return self.onboard.predicted_stars(self.estimated_frames().C_i_b, self._predicted_sky())
+
+    def estimated_route_offsets(self) -> tuple[float, float]:
+        """(cross, lag), m: the navigator's estimated offset right of the planned ground track and
+        lag behind the planned position now (:mod:`hale_env.envs.route`; ``info["cross_track_m"]``
+        and ``info["along_track_lag_m"]`` are the truth's)."""
+        if self.flight is None:
+            raise RuntimeError("call reset() first")
+        return self.core.estimated_offsets(0)
+
+    def position_sigma_m(self) -> tuple[float, float]:
+        """The navigator's own 1-sigma (north, east) position error now, m (its filter's P)."""
+        if self.flight is None:
+            raise RuntimeError("call reset() first")
+        return self.core.position_sigma_m(0)
 
     @property
     def star_sensors(self) -> StarSensors:

@@ -38,7 +38,8 @@ from .star_nav import check_reset_options, make_scenario
 
 # the per-step info keys, as (N,) arrays with their "_key" masks (Gymnasium's vector convention)
 INFO_KEYS = ("time_s", "horizontal_error_m", "mean_horizontal_error_m", "attitude_rms_arcsec", "altitude_error_m",
-             "sensor_set", "cost_sun", "cost_moon", "cost_horizon", "cost", "diverged", "envelope_broken")
+             "sensor_set", "cost_sun", "cost_moon", "cost_horizon", "cost_route", "cost_power", "cost", "cross_track_m",
+             "along_track_lag_m", "diverged", "envelope_broken")
 
 
 def _autoreset_mode(value) -> AutoresetMode:

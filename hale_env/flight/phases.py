@@ -343,6 +343,8 @@ def write_record(f, w, c, rec, full_check):
     dn = d_lat * (R_M + truth[S_POS + 2])
     de = d_lon * (R_N + truth[S_POS + 2]) * math.cos(truth[S_POS])
     rec.horizontal_error_m = math.sqrt(dn * dn + de * de)
+    for r in range(3):
+        rec.truth_position[r] = truth[S_POS + r]
     for j in range(3):
         rec.stars[j] = w.counts[j]
     # NEES: the true error in the filter's convention, against the filter's P

@@ -29,6 +29,7 @@ in_sun, in_moon          (3,)     the sensor's boresight inside the sun's / moon
 low_elevation            (3,)     the boresight below the horizon limit (truth)
 limiting_magnitude       (3,)     the sensor's limiting magnitude
 sensor_on                (3,)     the sensor was commanded on
+truth_position           (3,)     the truth's geodetic latitude, longitude (rad) and altitude (m)
 =======================  =======  ====================================================================
 """
 
@@ -59,6 +60,7 @@ RECORD_DTYPE = np.dtype([
     ("low_elevation", np.uint8, (3,)),
     ("limiting_magnitude", np.float64, (3,)),
     ("sensor_on", np.uint8, (3,)),
+    ("truth_position", np.float64, (3,)),
 ], align=True)
 FIELDS = RECORD_DTYPE.names
 # flags, stored as 0 / 1 bytes (numba's records hold no boolean arrays) and read as booleans
