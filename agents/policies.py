@@ -283,7 +283,9 @@ class GreedySkyPolicy(Policy):
     prediction ignores the turn itself, the estimate's error and the route's own value (leaving
     it is a deviation from the mission, and turning changes what the filter observes), so a
     small predicted gain is not worth a manoeuvre, and the margin keeps the policy from dithering
-    between near-equal headings. In the joint family the set is chosen for the attitude now (it
+    between near-equal headings. Only manoeuvres that the aircraft's own estimate says keep it
+    inside the route's corridor through the next interval are considered
+    (:func:`corridor_allowed`). In the joint family the set is chosen for the attitude now (it
     runs from now on); in the manoeuvre family the environment picks the sensors by its own rule.
     """
 
