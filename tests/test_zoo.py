@@ -1,0 +1,65 @@
+"""rl-zoo3 as the front end (agents/zoo.py): MaskablePPO trains through ``python -m agents.zoo
+--algo ppo_mask`` with the project's rl-zoo3 config, and an Optuna study (``-optimize``) runs its
+trials and writes its report. rl-zoo3 pulls moviepy, which holds pillow below this interpreter's,
+so it goes into a fresh virtual environment (everything else borrowed), as the [zoo] extra
+would."""
+
+import csv
+import os
+import subprocess
+import venv
+from pathlib import Path
+
+import pytest
+
+from venv_helpers import borrow_site_packages  # tests/venv_helpers.py
+
+REPO = Path(__file__).resolve().parent.parent
+CONF = REPO / "configs" / "agents" / "rl-zoo3.yaml"
+SHORT = ["--env", "hale_env/StarNav-v0", "--gym-packages", "hale_env", "--env-kwargs", "scenario:'day-cruise'",
+         "episode_s:600.0", "--conf-file", str(CONF), "--seed", "0", "--num-threads", "1"]
+
+
+@pytest.fixture(scope="module")
+def zoo_python(tmp_path_factory):
+    env_dir = tmp_path_factory.mktemp("zoo") / "venv"
+    venv.create(env_dir, system_site_packages=True, with_pip=True)
+    borrow_site_packages(env_dir)
+    python = str(env_dir / "bin" / "python")
+    out = subprocess.run([python, "-m", "pip", "install", "--quiet", "rl_zoo3>=2.9"], capture_output=True, text=True,
+                         timeout=900)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return python
+
+
+def _zoo(python, args, cwd):
+    env = {**os.environ, "PYTHONPATH": str(REPO), "NUMBA_NUM_THREADS": "1"}
+    out = subprocess.run([python, "-m", "agents.zoo", "--algo", "ppo_mask", *SHORT, *args], cwd=cwd, env=env,
+                         capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stdout[-3000:] + out.stderr[-3000:]
+    return out
+
+
+def test_maskable_ppo_trains_through_rl_zoo3(zoo_python, tmp_path):
+    _zoo(zoo_python, ["-n", "2048", "-f", "logs", "--eval-freq", "-1", "--hyperparams", "n_steps:256",
+                      "batch_size:64"], tmp_path)
+    run = tmp_path / "logs" / "ppo_mask" / "hale_env-StarNav-v0_1"
+    assert (run / "hale_env-StarNav-v0.zip").stat().st_size > 10_000
+    steps = 0
+    for monitor in run.glob("*.monitor.csv"):
+        rows = list(csv.reader(monitor.open()))[2:]
+        steps += sum(int(r[1]) for r in rows)
+    # two environments of 10-decision episodes: at least 2048 steps were flown in whole episodes, less a rollout
+    assert steps >= 2048 - 2 * 256
+    config = (run / "hale_env-StarNav-v0" / "config.yml").read_text()
+    assert "n_steps" in config and "256" in config
+
+
+def test_an_optuna_study_runs_its_trials_and_reports(zoo_python, tmp_path):
+    _zoo(zoo_python, ["-f", "logs", "-optimize", "--n-trials", "2", "--n-timesteps", "1024", "--sampler", "random",
+                      "--pruner", "none", "--n-evaluations", "1", "--eval-episodes", "1"], tmp_path)
+    reports = list((tmp_path / "logs" / "ppo_mask").glob("report_hale_env-StarNav-v0_2-trials-*.csv"))
+    assert len(reports) == 1
+    trials = list(csv.DictReader(reports[0].open()))
+    assert len(trials) == 2 and all(t["state"] == "COMPLETE" for t in trials)
+    assert all(t["value"] not in ("", "nan") for t in trials)
