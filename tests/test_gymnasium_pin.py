@@ -7,12 +7,11 @@ fresh virtual environment that shadows this interpreter's Gymnasium with 1.2.2 a
 import importlib.metadata
 import os
 import subprocess
-import venv
 from pathlib import Path
 
 import pytest
 
-from venv_helpers import borrow_site_packages  # tests/venv_helpers.py
+from venv_helpers import venv_with  # tests/venv_helpers.py
 
 REPO = Path(__file__).resolve().parent.parent
 RLLIB_GYMNASIUM = "1.2.2"
@@ -29,14 +28,8 @@ def _ray_version() -> str:
 
 @pytest.fixture(scope="module")
 def pinned_python(tmp_path_factory):
-    env_dir = tmp_path_factory.mktemp("pin") / "venv"
-    venv.create(env_dir, system_site_packages=True, with_pip=True)
-    borrow_site_packages(env_dir)
-    python = str(env_dir / "bin" / "python")
-    out = subprocess.run([python, "-m", "pip", "install", "--quiet", f"gymnasium=={RLLIB_GYMNASIUM}",
-                          f"ray[rllib]=={_ray_version()}"], capture_output=True, text=True, timeout=900)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return python
+    return venv_with(tmp_path_factory.mktemp("pin") / "venv",
+                     [f"gymnasium=={RLLIB_GYMNASIUM}", f"ray[rllib]=={_ray_version()}"])
 
 
 def test_the_envs_pass_their_tests_on_the_gymnasium_rllib_pins(pinned_python):

@@ -7,12 +7,11 @@ would."""
 import csv
 import os
 import subprocess
-import venv
 from pathlib import Path
 
 import pytest
 
-from venv_helpers import borrow_site_packages  # tests/venv_helpers.py
+from venv_helpers import venv_with  # tests/venv_helpers.py
 
 REPO = Path(__file__).resolve().parent.parent
 CONF = REPO / "configs" / "agents" / "rl-zoo3.yaml"
@@ -22,14 +21,7 @@ SHORT = ["--env", "hale_env/StarNav-v0", "--gym-packages", "hale_env", "--env-kw
 
 @pytest.fixture(scope="module")
 def zoo_python(tmp_path_factory):
-    env_dir = tmp_path_factory.mktemp("zoo") / "venv"
-    venv.create(env_dir, system_site_packages=True, with_pip=True)
-    borrow_site_packages(env_dir)
-    python = str(env_dir / "bin" / "python")
-    out = subprocess.run([python, "-m", "pip", "install", "--quiet", "rl_zoo3>=2.9"], capture_output=True, text=True,
-                         timeout=900)
-    assert out.returncode == 0, out.stderr[-2000:]
-    return python
+    return venv_with(tmp_path_factory.mktemp("zoo") / "venv", ["rl_zoo3>=2.9"])
 
 
 def _zoo(python, args, cwd):
