@@ -104,7 +104,7 @@ class RouteConfig(StrictModel):
         return {"legs": data} if isinstance(data, (list, tuple)) else data
 
 
-COST_TERMS = ("sun", "moon", "horizon", "route", "power")
+COST_TERMS = ("sun", "moon", "horizon", "route", "power")  # the costs a scenario may sum into ``cost``
 
 
 class ManoeuvreConfig(StrictModel):
@@ -132,7 +132,7 @@ class RewardConfig(StrictModel):
     route_weight: float = Field(0.0, ge=0.0, description="per unit of cost_route (the fraction of the interval "
                                                          "spent outside the corridor)")
     power_weight: float = Field(0.0, ge=0.0, description="per sensor-second run (cost_power)")
-    cost_terms: tuple[Literal["sun", "moon", "horizon", "route", "power"], ...] = Field(
+    cost_terms: tuple[Literal[COST_TERMS], ...] = Field(
         ("sun", "moon"), description="the costs that ``cost`` sums")
 
     @model_validator(mode="after")

@@ -13,13 +13,9 @@ with the same seeds and actions give the same bits.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
-
-from ..earth import radii
-from ..nav.kalman import IDX_POS
 
 from ..flight import RECORD_DTYPE, FlightBatch
 from ..onboard import OnboardModel
@@ -31,8 +27,8 @@ from ..sim.trajectory import S_POS, S_T
 from ..sky.ephemeris import EphemerisStream
 from ..units import DEG
 from .actions import MANOEUVRES, N_MANOEUVRES, action_type, sensor_sets
-from .observation import (N_OBS, check_finite, observe_batch, observe_serial, route_at, route_table, sky_batch,
-                          sky_serial, track_offset)
+from .observation import (N_OBS, check_finite, observe_batch, observe_serial, position_sigma_m, route_at, route_table,
+                          sky_batch, sky_serial, track_offset)
 from .route import PL_LAT, PL_LON, PL_SIZE, capture_heading_offset_deg, interval_offsets, interval_offsets_serial, plan_start
 
 CLIMB, DESCEND = MANOEUVRES.index("climb"), MANOEUVRES.index("descend")
@@ -68,6 +64,8 @@ class StarNavCore:
         self.start_altitude = np.zeros(self.n)
         self.last = np.zeros((self.n, n_rows), RECORD_DTYPE)
         self.plans = np.zeros((self.n, PL_SIZE))  # each flight's planned position now (hale_env.envs.route)
+        self._cross = np.zeros((self.n, n_rows))  # the truth's offsets from the plan over an interval, m
+        self._along = np.zeros((self.n, n_rows))
         self.speed_mps = float(sc.flight.plan.speed_mps)
         self.corridor_m = None if sc.route.corridor_km is None else 1000.0 * sc.route.corridor_km
         self.lag_limit_m = np.inf if sc.route.lag_km is None else 1000.0 * sc.route.lag_km
@@ -196,14 +194,10 @@ class StarNavCore:
         return float(cross), float(-along)
 
     def position_sigma_m(self, i: int) -> tuple[float, float]:
-        """Flight i's filter's 1-sigma (north, east) position error now, m."""
+        """Flight i's filter's 1-sigma (north, east) position error now, m (the observation's)."""
         row = self.batch.rows[i]
-        n = int(row["n_x"])
-        P = row["P"][:n * n].reshape(n, n)
-        lat, h = row["pos_ins"][0], row["pos_ins"][2]
-        R_M, R_N = radii(lat)
-        return (math.sqrt(max(P[IDX_POS, IDX_POS], 0.0)) * (R_M + h),
-                math.sqrt(max(P[IDX_POS + 1, IDX_POS + 1], 0.0)) * (R_N + h) * math.cos(lat))
+        sigma_n, sigma_e = position_sigma_m(row["P"], int(row["n_x"]), row["pos_ins"][0], row["pos_ins"][2])
+        return float(sigma_n), float(sigma_e)
 
     def step(self, actions, which: np.ndarray) -> dict[str, Any]:
         """Fly the flights ``which`` (N,) bool selects one decision interval under ``actions``
@@ -236,8 +230,9 @@ class StarNavCore:
         for i in np.flatnonzero(which):
             self.last[i, :written[i]] = records[i, :written[i]]
             self.n_last[i] = written[i]
-        cross = np.zeros(records.shape)
-        along = np.zeros(records.shape)
+        cross, along = self._cross, self._along
+        cross.fill(0.0)
+        along.fill(0.0)
         (interval_offsets if self.parallel else interval_offsets_serial)(
             self.plans, records["t"], records["truth_position"], written, which, self.route, self.start_heading,
             self.start_altitude, self.speed_mps, cross, along)

@@ -168,6 +168,15 @@ def track_offset(lat, lon, lat_p, lon_p, h_p, psi):
 
 
 @njit(cache=True)
+def position_sigma_m(P, n, lat, h):
+    """(north, east) 1-sigma position error, m, of a flat n x n filter covariance P at the
+    estimated latitude lat and altitude h."""
+    R_M, R_N = radii(lat)
+    return (math.sqrt(max(P[IDX_POS * n + IDX_POS], 0.0)) * (R_M + h),
+            math.sqrt(max(P[(IDX_POS + 1) * n + IDX_POS + 1], 0.0)) * (R_N + h) * math.cos(lat))
+
+
+@njit(cache=True)
 def observe_row(f, oc, rt, start_heading_deg, start_altitude_m, plan, last, n_last, out, sky, counts):
     """The observation of the flight in row ``f`` into ``out`` (N_OBS), the predicted sky into
     ``sky`` (3, SK_SIZE) and the predicted stars into ``counts``: the estimate and its covariance,
@@ -186,8 +195,6 @@ def observe_row(f, oc, rt, start_heading_deg, start_altitude_m, plan, last, n_la
     theta = math.asin(min(1.0, max(-1.0, C_n_b[1, 2])))
     phi_r = math.atan2(-C_n_b[0, 2], C_n_b[2, 2])
     psi = math.atan2(C_n_b[1, 0], C_n_b[1, 1]) % (2.0 * math.pi)
-    R_M, R_N = radii(lat)
-    R_M, R_N = R_M + h, R_N + h
     n = f.n_x
     P = f.P
     for k in range(out.shape[0]):
@@ -197,8 +204,9 @@ def observe_row(f, oc, rt, start_heading_deg, start_altitude_m, plan, last, n_la
     out[I_PITCH], out[I_ROLL] = theta, phi_r
     out[I_ALT] = (h - 15000.0) / 1000.0
     out[I_SIN_LAT], out[I_COS_LAT] = math.sin(lat), math.cos(lat)
-    out[I_SIG_N] = math.log10(max(math.sqrt(max(P[IDX_POS * n + IDX_POS], 0.0)) * R_M, 1e-3))
-    out[I_SIG_E] = math.log10(max(math.sqrt(max(P[(IDX_POS + 1) * n + IDX_POS + 1], 0.0)) * R_N * math.cos(lat), 1e-3))
+    sigma_n, sigma_e = position_sigma_m(P, n, lat, h)
+    out[I_SIG_N] = math.log10(max(sigma_n, 1e-3))
+    out[I_SIG_E] = math.log10(max(sigma_e, 1e-3))
     for k in range(3):
         s = math.sqrt(max(P[(IDX_ATT + k) * n + IDX_ATT + k], 0.0)) / ARCSEC
         out[I_SIG_PHI + k] = math.log10(max(s, 1e-4))
@@ -316,5 +324,5 @@ def check_finite(obs: np.ndarray) -> np.ndarray:
 
 
 __all__ = ["OBSERVATION_LAYOUT", "N_OBS", "INDEX", "LOW", "HIGH", "observation_bounds", "SENSOR_BLOCK", "PER_SENSOR", "layout_table",
-           "RouteTable", "route_table", "route_at", "track_offset", "observe_row", "observe_batch", "observe_serial", "sky_row",
+           "RouteTable", "route_table", "route_at", "track_offset", "position_sigma_m", "observe_row", "observe_batch", "observe_serial", "sky_row",
            "sky_serial", "sky_batch", "check_finite"]
