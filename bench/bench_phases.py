@@ -32,10 +32,12 @@ PHASES = ("truth and IMU", "INS and transition", "covariance propagation", "star
 
 
 @njit(cache=True)
-def _run(f, w, records, c, n_steps, rng_imu, rng_star, rng_alt, depth):
+def _run(f, w, records, consts, n_steps, rng_imu, rng_star, rng_alt, depth):
+    c = consts.k[0]
+    seg, index = consts.seg, consts.index
     n_rows = 0
     for _ in range(n_steps):
-        truth_and_imu(f, w, c, rng_imu)
+        truth_and_imu(f, w, c, seg, rng_imu)
         if depth < 2:
             continue
         if not ins_and_transition(f, w, c):
@@ -43,10 +45,10 @@ def _run(f, w, records, c, n_steps, rng_imu, rng_star, rng_alt, depth):
         if depth >= 3:
             propagate_covariance(f, w, c)
         if depth >= 4:
-            star_epoch(f, w, c, rng_star)
+            star_epoch(f, w, c, index, rng_star)
             altimeter_and_feedback(f, w, c, rng_alt)
         if depth >= 5:
-            write_record(f, w, c, records[n_rows], c.check_every_update)
+            write_record(f, w, c, records[n_rows], c.check_every_update != 0)
             n_rows += 1
     return n_rows
 

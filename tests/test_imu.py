@@ -24,7 +24,7 @@ IDEAL = {"gyro": {"turn_on_bias_deg_per_h": 0.0, "angle_random_walk_deg_per_sqrt
 
 def _measure(p, s, dth, dv, dt=0.1, seed=0):
     dth, dv = np.array(dth, dtype=float), np.array(dv, dtype=float)
-    imu.imu_measure(p, s, np.random.default_rng(seed), dth, dv, dt)
+    imu.imu_measure(p, s, np.random.default_rng(seed), dth, dv, dt, np.empty(6))
     return dth, dv
 
 

@@ -35,7 +35,7 @@ from ..units import ARCSEC, DEG
 from .config import FlightConfig, filter_imu_model
 from .loop import advance_batch, advance_serial
 from .record import RECORD_DTYPE, FlightRecord
-from .state import EPH_WINDOW, FLIGHT_DTYPE, FlightConsts, work_dtype
+from .state import CONSTS_DTYPE, EPH_WINDOW, FLIGHT_DTYPE, FlightConsts, work_dtype
 
 
 def make_consts(cfg: FlightConfig, sensors: StarSensors, sky_on: bool, check_every_update: bool = True) -> FlightConsts:
@@ -47,19 +47,27 @@ def make_consts(cfg: FlightConfig, sensors: StarSensors, sky_on: bool, check_eve
                          f"number of IMU periods ({dt} s)")
     r, n = cfg.sensors.refraction, cfg.navigator.refraction
     alt_sigma = cfg.navigator.altimeter_noise_m or max(cfg.altimeter.noise_m, 0.01)
-    seg = tuple(np.ascontiguousarray(a) for a in segment_table(cfg.plan))
-    return FlightConsts(
-        dt=float(dt), update_every=int(round(steps)), mode=MODE_CODE[cfg.navigator.mode],
-        speed=float(cfg.plan.speed_mps), seg_t=seg[0], seg_bank=seg[1], seg_pitch=seg[2], seg_roll_rate=seg[3],
-        seg_pitch_rate=seg[4], sky_on=bool(sky_on), use_background=cfg.sky_model == "background",
-        bg_params=np.ascontiguousarray(background_params(cfg.sky_background)),
-        excl_params=np.ascontiguousarray(cfg.exclusion.params()),
-        true_alpha_A=float(r.alpha_A), true_model=MODEL_CODE[r.model], nav_alpha_A=float(n.alpha_A),
-        nav_model=MODEL_CODE[n.model], star_r2=float(star_sigma(cfg.navigator, cfg.sensors.noise_arcsec) ** 2),
-        sigma_alt=float(cfg.altimeter.noise_m), bias_alt=float(cfg.altimeter.bias_m), alt_r2=float(alt_sigma ** 2),
-        q_vertical=float(cfg.navigator.vertical_accel_psd), index=sensors.index, C_b_s=sensors.C_b_s,
-        tan_half_fov=sensors.tan_half_fov, sigma_star=float(sensors.sigma),
-        check_every_update=bool(check_every_update))
+    k = np.zeros(1, CONSTS_DTYPE)
+    row = k[0]
+    row["dt"], row["update_every"], row["mode"] = float(dt), int(round(steps)), MODE_CODE[cfg.navigator.mode]
+    row["speed"], row["sky_on"], row["use_background"] = float(cfg.plan.speed_mps), bool(sky_on), cfg.sky_model == "background"
+    row["bg_params"] = background_params(cfg.sky_background)
+    row["excl_params"] = cfg.exclusion.params()
+    row["true_alpha_A"], row["true_model"] = float(r.alpha_A), MODEL_CODE[r.model]
+    row["nav_alpha_A"], row["nav_model"] = float(n.alpha_A), MODEL_CODE[n.model]
+    row["star_r2"] = float(star_sigma(cfg.navigator, cfg.sensors.noise_arcsec) ** 2)
+    row["sigma_alt"], row["bias_alt"] = float(cfg.altimeter.noise_m), float(cfg.altimeter.bias_m)
+    row["alt_r2"], row["q_vertical"] = float(alt_sigma ** 2), float(cfg.navigator.vertical_accel_psd)
+    row["C_b_s"], row["tan_half_fov"] = sensors.C_b_s, sensors.tan_half_fov
+    row["sigma_star"], row["check_every_update"] = float(sensors.sigma), bool(check_every_update)
+    # the segment table as one (5, n + 1) array: the n + 1 start times, and the n targets and ramp
+    # rates padded with a NaN that segment_index (clipped to n - 1) never reaches
+    t_start, *per_segment = segment_table(cfg.plan)
+    seg = np.full((5, t_start.shape[0]), np.nan)
+    seg[0] = t_start
+    for r, a in enumerate(per_segment, start=1):
+        seg[r, :-1] = a
+    return FlightConsts(k=k, seg=seg, index=sensors.index)
 
 
 class FlightBatch:

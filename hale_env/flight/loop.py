@@ -21,17 +21,21 @@ from .state import FlightConsts
 @njit(cache=True)
 def advance_flight(f, w, records, c, n_steps, rng_imu, rng_star, rng_alt):
     """Fly ``n_steps`` IMU periods of one flight (row ``f``, scratch ``w``), writing one row of
-    ``records`` per Kalman update; returns the rows written."""
+    ``records`` per Kalman update; returns the rows written. ``c`` is the batch's
+    :class:`~hale_env.flight.state.FlightConsts`; the phases get its record (a pointer, no
+    reference counting at 10 Hz) and the segment table or the star index where they need it."""
+    k_c = c.k[0]
+    seg, index = c.seg, c.index
     n_rows = 0
     for k in range(n_steps):
-        truth_and_imu(f, w, c, rng_imu)
-        if not ins_and_transition(f, w, c):
+        truth_and_imu(f, w, k_c, seg, rng_imu)
+        if not ins_and_transition(f, w, k_c):
             continue
-        propagate_covariance(f, w, c)
-        star_epoch(f, w, c, rng_star)
-        altimeter_and_feedback(f, w, c, rng_alt)
+        propagate_covariance(f, w, k_c)
+        star_epoch(f, w, k_c, index, rng_star)
+        altimeter_and_feedback(f, w, k_c, rng_alt)
         # the last update of this call: fewer IMU steps left than an update interval
-        write_record(f, w, c, records[n_rows], c.check_every_update or n_steps - 1 - k < c.update_every)
+        write_record(f, w, k_c, records[n_rows], k_c.check_every_update != 0 or n_steps - 1 - k < k_c.update_every)
         n_rows += 1
     return n_rows
 
@@ -52,21 +56,15 @@ def advance_batch(flights, works, records, c, n_steps, rngs_imu, rngs_star, rngs
     ``rows_written[i]``."""
     # a parallel region takes arrays and scalars, not tuples that hold arrays: the constants go in
     # field by field and are put together again in each thread
-    (dt, update_every, mode, speed, seg_t, seg_bank, seg_pitch, seg_roll_rate, seg_pitch_rate, sky_on,
-     use_background, bg_params, excl_params, true_alpha_A, true_model, nav_alpha_A, nav_model, star_r2,
-     sigma_alt, bias_alt, alt_r2, q_vertical, index, C_b_s, tan_half_fov, sigma_star, check_every_update) = c
+    k_c, seg, index = c
     (u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start, band_height_rad) = index
     n = flights.shape[0]
     # flights differ in cost (the stars of their skies): FlightBatch.advance sets numba's parallel
     # chunk size to one flight, so each flight goes to whichever thread is free (dynamic
     # scheduling), not N / threads flights fixed per thread
     for i in prange(n):
-        ci = FlightConsts(dt, update_every, mode, speed, seg_t, seg_bank, seg_pitch, seg_roll_rate,
-                          seg_pitch_rate, sky_on, use_background, bg_params, excl_params, true_alpha_A, true_model,
-                          nav_alpha_A, nav_model, star_r2, sigma_alt, bias_alt, alt_r2, q_vertical,
-                          StarIndex(u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start,
-                                    band_height_rad),
-                          C_b_s, tan_half_fov, sigma_star, check_every_update)
+        ci = FlightConsts(k_c, seg, StarIndex(u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start,
+                                              band_height_rad))
         k = np.int64(i)  # prange counts in unsigned integers; the typed lists index by intp
         if run[k] != 0:
             rows_written[k] = advance_flight(flights[k], works[k], records[k], ci, n_steps,

@@ -1,7 +1,8 @@
 """The phases of the 10 Hz loop of one flight, each a small numba function of the flight's row
 ``f`` (:data:`~hale_env.flight.state.FLIGHT_DTYPE`), its scratch ``w``
-(:data:`~hale_env.flight.state.WORK_DTYPE`) and the batch's constants ``c``
-(:class:`~hale_env.flight.state.FlightConsts`):
+(:data:`~hale_env.flight.state.WORK_DTYPE`) and the batch's constants ``c`` (one record of
+:data:`~hale_env.flight.state.CONSTS_DTYPE`; the segment table and the catalogue index are
+passed to the one phase that reads each):
 
 * every IMU step (0.1 s): :func:`truth_and_imu` (the truth advances under its command and gives
   the exact increments, the IMU corrupts them), :func:`ins_and_transition` (the INS compensates
@@ -106,22 +107,23 @@ def _quadratic_inverse(P, start, m, e):
 
 
 @njit(cache=True)
-def truth_and_imu(f, w, c, rng_imu):
-    """The truth advances one IMU period under its command (the plan's segment, or the
-    autopilot's guidance) and yields the exact increments; the IMU corrupts them (into w.dth,
-    w.dv) and the interval's sums grow."""
+def truth_and_imu(f, w, c, seg, rng_imu):
+    """The truth advances one IMU period under its command (the plan's segment of ``seg``, the
+    segment table of :class:`~hale_env.flight.state.FlightConsts`, or the autopilot's guidance)
+    and yields the exact increments; the IMU corrupts them (into w.dth, w.dv) and the interval's
+    sums grow."""
     truth = f.truth
     dt = c.dt
     if f.cmd_guide_mode == 0:
-        i = segment_index(c.seg_t, truth[S_T] + 0.5 * dt)
-        truth_imu_step(truth, f.hist_true, c.seg_bank[i], c.seg_pitch[i], c.seg_roll_rate[i], c.seg_pitch_rate[i],
+        i = segment_index(seg[0], truth[S_T] + 0.5 * dt)
+        truth_imu_step(truth, f.hist_true, seg[1, i], seg[2, i], seg[3, i], seg[4, i],
                        c.speed, dt, w.dth, w.dv, w.tw)
     else:
         guide = f.cmd_guide
         bank_t, pitch_t = autopilot(truth, guide, c.speed, dt)
         truth_imu_step(truth, f.hist_true, bank_t, pitch_t, guide[G_ROLL_RATE], guide[G_PITCH_RATE],
                        c.speed, dt, w.dth, w.dv, w.tw)
-    imu_measure(f.imu_p, f.imu_s, rng_imu, w.dth, w.dv, dt)
+    imu_measure(f.imu_p, f.imu_s, rng_imu, w.dth, w.dv, dt, w.imu_work)
     sums = f.imu_sums
     for a in range(3):
         sums[a] += w.dth[a]
@@ -184,12 +186,12 @@ def propagate_covariance(f, w, c):
 
 
 @njit(cache=True)
-def star_epoch(f, w, c, rng_star):
+def star_epoch(f, w, c, index, rng_star):
     """The star sensors at the update epoch: the true and the INS frames, the sky each sensor
     faces (exclusion zones, limiting magnitude) from the true state, the stars the running,
     unexcluded sensors see (refracted, in the field, with noise), and the navigator's star
-    measurement (refraction corrected about the INS zenith, or not) applied to the filter.
-    Leaves in w: t, the frames, the sky, n_star, counts, n_meas, nis."""
+    measurement (refraction corrected about the INS zenith, or not) applied to the filter;
+    ``index`` the catalogue's (:class:`~hale_env.sky.catalog.StarIndex`). Leaves in w: t, the frames, the sky, n_star, counts, n_meas, nis."""
     truth, pos_ins = f.truth, f.pos_ins
     C_ie, C_en, T3 = w.C_ie, w.C_en, w.T3
     C_bn_true, C_nb_true, C_nb_ins = w.C_bn_true, w.C_nb_true, w.C_nb_ins
@@ -248,13 +250,14 @@ def star_epoch(f, w, c, rng_star):
         star_idx, sensor_id = w.star_idx, w.sensor_id
         A_t, B_t = refraction_coefficients_kernel(truth[S_POS + 2], c.true_alpha_A, c.true_model)
         cache = CandidateCache(w.cache_idx, w.cache_n, w.cache_b, w.cache_r, w.cache_mag)
-        n_star = observe_kernel(c.index, C_i_s, c.tan_half_fov, mags, effective, zeta_i, A_t, B_t,
+        n_star = observe_kernel(index, C_i_s, c.tan_half_fov, mags, effective, zeta_i, A_t, B_t,
                                 cache, star_idx, sensor_id, u_a)
         if n_star > star_idx.shape[0]:  # cannot happen: the buffer is sized from a bound on the fields
             raise ValueError("more stars seen than the star buffer sized from the sensors' configuration holds")
+        u_cat = index.u
         for l in range(n_star):
             for r in range(3):
-                u_r[l, r] = c.index.u[star_idx[l], r]
+                u_r[l, r] = u_cat[star_idx[l], r]
             for r in range(3):
                 v_true[r] = C_ib_true[r, 0] * u_a[l, 0] + C_ib_true[r, 1] * u_a[l, 1] + C_ib_true[r, 2] * u_a[l, 2]
             n1 = rng_star.standard_normal()

@@ -12,8 +12,12 @@ streams are numpy Generators kept beside the rows (:class:`hale_env.flight.batch
 the filter's kernels): allocated once, never saved, fully written before it is read.
 
 :class:`FlightConsts` is what the flights of one batch share: the configuration (IMU period and
-update interval, navigator mode, refraction models, noises, the flight plan's segment table, the
-sky model's coefficients) and the sensors (the catalogue index, the installation, the fields).
+update interval, navigator mode, refraction models, noises, the sky model's coefficients, the
+sensors' installation and fields) as one record of ``CONSTS_DTYPE``, the flight plan's segment
+table and the catalogue index. The phases take the record, not the tuple: a numba function that
+receives a tuple of arrays increments and decrements every array's reference count (an atomic
+instruction each) on every call, which at 10 Hz and a dozen arrays cost a quarter of a flight's
+time; a record is passed as a pointer.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from ..nav.navigator import STAR_SCRATCH
 from ..sim.autopilot import G_SIZE
 from ..sim.imu import P_SIZE as IMU_P_SIZE, S_SIZE as IMU_S_SIZE
 from ..sim.sensor_sky import SK_SIZE
+from ..sky.background import params as _background_params
 from ..sim.trajectory import TRUTH_SIZE, TRUTH_WORK_ROWS
 from ..sky.catalog import StarIndex
 from ..strapdown import HIST_SIZE, WORK_ROWS
@@ -66,7 +71,7 @@ def work_dtype(max_stars: int = MAX_STARS, max_candidates: int = MAX_CANDIDATES)
     ``max_candidates`` (per sensor's cached cone)."""
     return np.dtype([
         # one IMU step
-        ("dth", f8, (3,)), ("dv", f8, (3,)), ("f_n", f8, (3,)), ("sw", f8, (WORK_ROWS, 3)), ("tw", f8, (TRUTH_WORK_ROWS, 3)),
+        ("dth", f8, (3,)), ("dv", f8, (3,)), ("imu_work", f8, (6,)), ("f_n", f8, (3,)), ("sw", f8, (WORK_ROWS, 3)), ("tw", f8, (TRUTH_WORK_ROWS, 3)),
         # the filter's kernels (flat n_x x n_x)
         ("F", f8, (N_X_MAX * N_X_MAX,)), ("Phi", f8, (N_X_MAX * N_X_MAX,)), ("Qd", f8, (N_X_MAX * N_X_MAX,)),
         ("work", f8, (N_X_MAX * N_X_MAX,)),
@@ -97,36 +102,46 @@ def work_dtype(max_stars: int = MAX_STARS, max_candidates: int = MAX_CANDIDATES)
 WORK_DTYPE = work_dtype()
 
 
+BG_SIZE = len(_background_params())  # the sky-background model's coefficient vector
+
+CONSTS_DTYPE = np.dtype([
+    ("dt", f8),  # IMU period, s
+    ("update_every", i8),  # IMU steps per Kalman update
+    ("mode", i8),  # navigator mode code (nav.navigator.MODE_CODE)
+    ("speed", f8),  # airspeed, m/s
+    ("sky_on", b1),  # an ephemeris: the sun and the moon
+    ("use_background", b1),  # the sky-background model sets the limiting magnitudes
+    ("bg_params", f8, (BG_SIZE,)),  # sky.background.params
+    ("excl_params", f8, (3,)),  # sim.sensor_sky.ExclusionConfig.params
+    ("true_alpha_A", f8), ("true_model", i8),  # the refraction the stars are made with
+    ("nav_alpha_A", f8), ("nav_model", i8),  # the refraction the navigator corrects with
+    ("star_r2", f8),  # the filter's per-star variance, rad^2
+    ("sigma_alt", f8), ("bias_alt", f8),  # the altimeter's noise and bias, m
+    ("alt_r2", f8),  # the filter's altimeter variance, m^2
+    ("q_vertical", f8),  # unmodelled vertical acceleration PSD
+    ("C_b_s", f8, (3, 3, 3)),  # the sensors' installation
+    ("tan_half_fov", f8, (3,)),
+    ("sigma_star", f8),  # the sensors' noise, rad
+    ("check_every_update", b1),  # the Cholesky test of P on every record row (else on each advance's last row)
+], align=True)
+"""The scalar constants of a batch, and its fixed-size arrays: one record, read by every phase."""
+
+
 class FlightConsts(NamedTuple):
     """What the flights of one batch share (one configuration, one sensor suite)."""
 
-    dt: float  # IMU period, s
-    update_every: int  # IMU steps per Kalman update
-    mode: int  # navigator mode code (nav.navigator.MODE_CODE)
-    speed: float  # airspeed, m/s
-    seg_t: np.ndarray  # the flight plan's segment table (guide mode 0)
-    seg_bank: np.ndarray
-    seg_pitch: np.ndarray
-    seg_roll_rate: np.ndarray
-    seg_pitch_rate: np.ndarray
-    sky_on: bool  # an ephemeris: the sun and the moon
-    use_background: bool  # the sky-background model sets the limiting magnitudes
-    bg_params: np.ndarray
-    excl_params: np.ndarray
-    true_alpha_A: float  # the refraction the stars are made with
-    true_model: int
-    nav_alpha_A: float  # the refraction the navigator corrects with
-    nav_model: int
-    star_r2: float  # the filter's per-star variance, rad^2
-    sigma_alt: float  # the altimeter's noise and bias, m
-    bias_alt: float
-    alt_r2: float  # the filter's altimeter variance, m^2
-    q_vertical: float  # unmodelled vertical acceleration PSD
+    k: np.ndarray  # (1,) CONSTS_DTYPE: the configuration's scalars and fixed-size arrays
+    seg: np.ndarray  # (5, n + 1) the flight plan's segment table (guide mode 0): the n + 1 start times, then
+    # the n bank and pitch targets and roll and pitch ramp rates (sim.trajectory.segment_table), NaN-padded
     index: StarIndex  # the catalogue's field-of-view index
-    C_b_s: np.ndarray  # (3, 3, 3) installation
-    tan_half_fov: np.ndarray  # (3,)
-    sigma_star: float  # the sensors' noise, rad
-    check_every_update: bool  # the Cholesky test of P on every record row (else on each advance's last row)
+
+    @property
+    def update_every(self) -> int:
+        return int(self.k[0]["update_every"])
+
+    @property
+    def dt(self) -> float:
+        return float(self.k[0]["dt"])
 
 
-__all__ = ["FLIGHT_DTYPE", "WORK_DTYPE", "work_dtype", "FlightConsts", "N_X_MAX", "EPH_WINDOW", "MAX_STARS", "MAX_CANDIDATES"]
+__all__ = ["FLIGHT_DTYPE", "WORK_DTYPE", "work_dtype", "FlightConsts", "CONSTS_DTYPE", "N_X_MAX", "EPH_WINDOW", "MAX_STARS", "MAX_CANDIDATES"]

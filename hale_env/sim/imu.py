@@ -312,18 +312,18 @@ def _wander(p, k, s, j, rng, out):
 
 
 @njit(cache=True)
-def imu_measure(p, s, rng, dth, dv, dt):
+def imu_measure(p, s, rng, dth, dv, dt, work):
     """The IMU's output for one sample, in place: the true increments ``dth`` (rad) and ``dv``
     (m/s) of the sample, in b, become the measured ones (module docstring); the wandering biases
-    in ``s`` move on by one sample. Draws, in order: three gyro and three accelerometer white
+    in ``s`` move on by one sample. ``work``: 6 floats of scratch (nothing allocated). Draws, in order: three gyro and three accelerometer white
     normals, then two per axis for each configured wandering bias (gyro Gauss-Markov,
     accelerometer Gauss-Markov, gyro random walk, accelerometer random walk)."""
     t0, t1, t2 = dth[0], dth[1], dth[2]
     v0, v1, v2 = dv[0], dv[1], dv[2]
     ng, na = p[P_WHITE_G] * dt, p[P_WHITE_A] * dt
     # the bias integrals over the sample: white noise and turn-on biases first
-    ig = np.empty(3)
-    ia = np.empty(3)
+    ig = work[0:3]
+    ia = work[3:6]
     for i in range(3):
         ig[i] = p[P_BIAS_G + i] * dt + ng * rng.standard_normal()
     for i in range(3):
@@ -350,11 +350,12 @@ def imu_measure(p, s, rng, dth, dv, dt):
 def _static_kernel(p, s, rng, w_b, f_b, dt, n, gyro_error, accel_error):
     dth = np.empty(3)
     dv = np.empty(3)
+    work = np.empty(6)
     for k in range(n):
         for i in range(3):
             dth[i] = w_b[i] * dt
             dv[i] = f_b[i] * dt
-        imu_measure(p, s, rng, dth, dv, dt)
+        imu_measure(p, s, rng, dth, dv, dt, work)
         for i in range(3):
             gyro_error[k, i] = (dth[i] - w_b[i] * dt) / dt
             accel_error[k, i] = (dv[i] - f_b[i] * dt) / dt

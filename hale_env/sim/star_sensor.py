@@ -156,14 +156,24 @@ def candidate_cache(n_sensors: int = N_SENSORS, capacity: int = MIN_CANDIDATES) 
 
 
 @njit(cache=True)
-def _candidates(index, j, b, radius, mag_limit, c_idx, c_n, c_b, c_r, c_mag):
-    """Make sensor j's cached cone hold the cone about b of ``radius`` and ``mag_limit``
-    (refilling it, larger, when it does not); returns the number of cached stars. Raises
-    ValueError when even the exact cone holds more stars than the cache."""
+def _cache_holds(j, b, radius, mag_limit, c_n, c_b, c_r, c_mag):
+    """True if sensor j's cached cone holds the cone about b of ``radius`` and ``mag_limit``."""
     if c_n[j] >= 0 and mag_limit <= c_mag[j] and radius <= c_r[j]:
         dot = b[0] * c_b[j, 0] + b[1] * c_b[j, 1] + b[2] * c_b[j, 2]
         if dot >= math.cos(c_r[j] - radius):
-            return c_n[j]
+            return True
+    return False
+
+
+@njit(cache=True)
+def _candidates(index, j, b, radius, mag_limit, c_idx, c_n, c_b, c_r, c_mag):
+    """Make sensor j's cached cone hold the cone about b of ``radius`` and ``mag_limit``
+    (refilling it, larger, when it does not); returns the number of cached stars. Raises
+    ValueError when even the exact cone holds more stars than the cache. (The caller tests
+    :func:`_cache_holds` first: a call that takes the catalogue index costs a reference count
+    per array of it.)"""
+    if _cache_holds(j, b, radius, mag_limit, c_n, c_b, c_r, c_mag):
+        return c_n[j]
     cap = c_idx.shape[1]
     r = radius + CACHE_EXTRA_RAD
     m = mag_limit + CACHE_EXTRA_MAG
@@ -236,7 +246,10 @@ def observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, 
         radius = half_diag + margin
         cos_radius = math.cos(radius)
         limit = mag_limit[j]
-        m = _candidates(index, j, C_i_s[j, 2], radius, limit, c_idx, c_n, c_b, c_r, c_mag)
+        if _cache_holds(j, C_i_s[j, 2], radius, limit, c_n, c_b, c_r, c_mag):
+            m = c_n[j]
+        else:
+            m = _candidates(index, j, C_i_s[j, 2], radius, limit, c_idx, c_n, c_b, c_r, c_mag)
         # the zenith's field coordinates
         xz = C_i_s[j, 0, 0] * z0 + C_i_s[j, 0, 1] * z1 + C_i_s[j, 0, 2] * z2
         yz = C_i_s[j, 1, 0] * z0 + C_i_s[j, 1, 1] * z1 + C_i_s[j, 1, 2] * z2
