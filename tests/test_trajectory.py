@@ -237,3 +237,21 @@ def test_truth_step_needs_only_the_command():
     C = np.empty((3, 3))
     tj.truth_C_b_n(state, C)
     np.testing.assert_array_equal(C, ref["C_b_n"][-1])
+
+
+def test_guidance_command_on_validated_limits_names_what_is_wrong():
+    """The environments validate the autopilot's limits once and add each decision's command:
+    the vector equals Guidance.vector() field for field, and a bad command or limit is refused
+    by name."""
+    from hale_env.sim.autopilot import G_H, G_PSI, G_WEAVE_AMP, Guidance, with_command
+
+    g = Guidance(heading_deg=123.0, altitude_m=15000.0, weave_amplitude_deg=7.0, bank_max_deg=12.0)
+    limits = Guidance(heading_deg=0.0, altitude_m=0.0, bank_max_deg=12.0).limits_vector()
+    assert with_command(limits, 123.0, 15000.0, 7.0).tobytes() == g.vector().tobytes()
+    assert limits[G_PSI] == limits[G_H] == limits[G_WEAVE_AMP] == 0.0  # the template is not changed
+    with pytest.raises(ValueError, match="heading_deg must be finite"):
+        with_command(limits, float("nan"), 15000.0)
+    with pytest.raises(ValueError, match="0-25000 m"):
+        with_command(limits, 90.0, 30000.0)
+    with pytest.raises(ValueError, match="bank_max_deg"):
+        Guidance(heading_deg=0.0, altitude_m=0.0, bank_max_deg=70.0).limits_vector()

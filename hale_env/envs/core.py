@@ -13,7 +13,6 @@ with the same seeds and actions give the same bits.
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -21,7 +20,7 @@ import numpy as np
 from ..flight import RECORD_DTYPE, FlightBatch
 from ..onboard import OnboardModel
 from ..scenario import ScenarioConfig, draw_start, route_command
-from ..sim.autopilot import G_H, G_PSI, G_SIZE, G_WEAVE_AMP, Guidance
+from ..sim.autopilot import G_SIZE, Guidance, with_command
 from ..sim.sensor_sky import SK_EXCLUDED, SK_MAG, SK_SIZE
 from ..sim.star_sensor import N_SENSORS, StarSensors
 from ..sim.trajectory import S_POS, S_T
@@ -71,13 +70,13 @@ class StarNavCore:
         self.corridor_m = None if sc.route.corridor_km is None else 1000.0 * sc.route.corridor_km
         self.lag_limit_m = np.inf if sc.route.lag_km is None else 1000.0 * sc.route.lag_km
         self.n_last = np.zeros(self.n, dtype=np.int64)
-        # the autopilot's guidance vector but for heading, altitude and weave, which each decision
-        # sets: the scenario's manoeuvre limits, validated once (Guidance.vector)
+        # the scenario's manoeuvre limits as the autopilot reads them, validated once; each decision
+        # adds its heading, altitude and weave (sim.autopilot.with_command)
         m = sc.manoeuvre
-        self._guide_template = Guidance(heading_deg=0.0, altitude_m=0.0, weave_amplitude_deg=0.0,
-                                        weave_period_s=m.weave_period_s, weave_t0_s=0.0, bank_max_deg=m.bank_max_deg,
-                                        pitch_max_deg=m.pitch_max_deg, roll_rate_deg_s=m.roll_rate_deg_s,
-                                        pitch_rate_deg_s=m.pitch_rate_deg_s).vector()
+        self._guide_limits = Guidance(heading_deg=0.0, altitude_m=0.0, weave_period_s=m.weave_period_s,
+                                      weave_t0_s=0.0, bank_max_deg=m.bank_max_deg, pitch_max_deg=m.pitch_max_deg,
+                                      roll_rate_deg_s=m.roll_rate_deg_s,
+                                      pitch_rate_deg_s=m.pitch_rate_deg_s).limits_vector()
         self._sky: tuple[int, np.ndarray] | None = None  # (batch.version, predicted sky) last computed
 
     # --- episodes ------------------------------------------------------------------------------
@@ -188,14 +187,7 @@ class StarNavCore:
         alt = min(max(route_alt + float(self.route_alt_offset[i]), sc.altitude_min_m), sc.altitude_max_m)
         self.alt_cmd[i] = alt
         self.route_alt_offset[i] = alt - route_alt
-        if not (math.isfinite(heading) and 0.0 <= alt <= 25000.0):
-            raise ValueError(f"guidance: heading_deg must be finite and altitude_m within 0-25000 m, got "
-                             f"{heading!r}, {alt!r}")
-        g = self._guide_template.copy()  # Guidance(...).vector() with this decision's three fields
-        g[G_PSI] = heading * DEG
-        g[G_H] = alt
-        g[G_WEAVE_AMP] = weave * DEG
-        return g
+        return with_command(self._guide_limits, heading, alt, weave)
 
     def estimated_offsets(self, i: int) -> tuple[float, float]:
         """Flight i's (offset right of its planned track, lag behind its planned position) now, m,

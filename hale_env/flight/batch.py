@@ -65,8 +65,8 @@ def make_consts(cfg: FlightConfig, sensors: StarSensors, sky_on: bool, check_eve
     t_start, *per_segment = segment_table(cfg.plan)
     seg = np.full((5, t_start.shape[0]), np.nan)
     seg[0] = t_start
-    for r, a in enumerate(per_segment, start=1):
-        seg[r, :-1] = a
+    for row_i, column in enumerate(per_segment, start=1):
+        seg[row_i, :-1] = column
     return FlightConsts(k=k, seg=seg, index=sensors.index)
 
 

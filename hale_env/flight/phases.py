@@ -191,7 +191,8 @@ def star_epoch(f, w, c, index, rng_star):
     faces (exclusion zones, limiting magnitude) from the true state, the stars the running,
     unexcluded sensors see (refracted, in the field, with noise), and the navigator's star
     measurement (refraction corrected about the INS zenith, or not) applied to the filter;
-    ``index`` the catalogue's (:class:`~hale_env.sky.catalog.StarIndex`). Leaves in w: t, the frames, the sky, n_star, counts, n_meas, nis."""
+    ``index`` the catalogue's (:class:`~hale_env.sky.catalog.StarIndex`). Leaves in w: t, the
+    frames, the sky, n_star, counts, n_meas, nis."""
     truth, pos_ins = f.truth, f.pos_ins
     C_ie, C_en, T3 = w.C_ie, w.C_en, w.T3
     C_bn_true, C_nb_true, C_nb_ins = w.C_bn_true, w.C_nb_true, w.C_nb_ins

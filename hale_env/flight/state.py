@@ -31,8 +31,8 @@ from ..nav.navigator import STAR_SCRATCH
 from ..sim.autopilot import G_SIZE
 from ..sim.imu import P_SIZE as IMU_P_SIZE, S_SIZE as IMU_S_SIZE
 from ..sim.sensor_sky import SK_SIZE
-from ..sky.background import params as _background_params
 from ..sim.trajectory import TRUTH_SIZE, TRUTH_WORK_ROWS
+from ..sky.background import params as _background_params
 from ..sky.catalog import StarIndex
 from ..strapdown import HIST_SIZE, WORK_ROWS
 
@@ -139,9 +139,6 @@ class FlightConsts(NamedTuple):
     def update_every(self) -> int:
         return int(self.k[0]["update_every"])
 
-    @property
-    def dt(self) -> float:
-        return float(self.k[0]["dt"])
 
 
 __all__ = ["FLIGHT_DTYPE", "WORK_DTYPE", "work_dtype", "FlightConsts", "CONSTS_DTYPE", "N_X_MAX", "EPH_WINDOW", "MAX_STARS", "MAX_CANDIDATES"]

@@ -44,6 +44,13 @@ class Guidance:
     k_h: float = 1.0 / 60.0
 
     def vector(self) -> np.ndarray:
+        """The float64[G_SIZE] guidance vector the autopilot reads (validated)."""
+        return with_command(self.limits_vector(), self.heading_deg, self.altitude_m, self.weave_amplitude_deg)
+
+    def limits_vector(self) -> np.ndarray:
+        """The guidance vector but for its command (heading, altitude, weave amplitude, zero):
+        the limits and gains, validated; :func:`with_command` completes a copy of it, so a
+        caller that flies the same limits every decision validates them once."""
         for name in ("bank_max_deg", "pitch_max_deg", "roll_rate_deg_s", "pitch_rate_deg_s", "k_psi", "k_h",
                      "weave_period_s"):
             value = getattr(self, name)
@@ -51,13 +58,7 @@ class Guidance:
                 raise ValueError(f"Guidance.{name} = {value!r} must be positive")
         if not 0.0 < self.bank_max_deg < 60.0 or not 0.0 < self.pitch_max_deg < 20.0:
             raise ValueError("Guidance: bank_max_deg must be in (0, 60) and pitch_max_deg in (0, 20)")
-        if not np.isfinite(self.heading_deg) or not (0.0 <= self.altitude_m <= 25000.0):
-            raise ValueError(f"Guidance: heading_deg must be finite and altitude_m within 0-25000 m, got "
-                             f"{self.heading_deg!r}, {self.altitude_m!r}")
         g = np.zeros(G_SIZE)
-        g[G_PSI] = self.heading_deg * DEG
-        g[G_H] = self.altitude_m
-        g[G_WEAVE_AMP] = self.weave_amplitude_deg * DEG
         g[G_WEAVE_PERIOD] = self.weave_period_s
         g[G_WEAVE_T0] = self.weave_t0_s
         g[G_BANK_MAX] = self.bank_max_deg * DEG
@@ -67,6 +68,20 @@ class Guidance:
         g[G_K_PSI] = self.k_psi
         g[G_K_H] = self.k_h
         return g
+
+
+def with_command(limits: np.ndarray, heading_deg: float, altitude_m: float,
+                 weave_amplitude_deg: float = 0.0) -> np.ndarray:
+    """A copy of ``limits`` (:meth:`Guidance.limits_vector`) with the command set: fly
+    ``heading_deg`` at ``altitude_m``, weaving by +-``weave_amplitude_deg``."""
+    if not np.isfinite(heading_deg) or not (0.0 <= altitude_m <= 25000.0):
+        raise ValueError(f"Guidance: heading_deg must be finite and altitude_m within 0-25000 m, got "
+                         f"{heading_deg!r}, {altitude_m!r}")
+    g = limits.copy()
+    g[G_PSI] = heading_deg * DEG
+    g[G_H] = altitude_m
+    g[G_WEAVE_AMP] = weave_amplitude_deg * DEG
+    return g
 
 
 @njit(cache=True)
@@ -88,5 +103,5 @@ def autopilot(truth, guide, speed, dt):
     return bank, pitch
 
 
-__all__ = ["Guidance", "autopilot", "G_SIZE", "G_PSI", "G_H", "G_WEAVE_AMP", "G_WEAVE_PERIOD", "G_WEAVE_T0",
+__all__ = ["Guidance", "with_command", "autopilot", "G_SIZE", "G_PSI", "G_H", "G_WEAVE_AMP", "G_WEAVE_PERIOD", "G_WEAVE_T0",
            "G_BANK_MAX", "G_PITCH_MAX", "G_ROLL_RATE", "G_PITCH_RATE", "G_K_PSI", "G_K_H"]
