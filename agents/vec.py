@@ -143,9 +143,12 @@ class HaleVecEnv(VecEnv):
             if key.startswith("_") or key in ("final_obs", "final_info"):
                 continue
             mask = infos.get(f"_{key}")
+            # a 1-D numeric array becomes Python scalars at once (what .item() gives each element)
+            items = values.tolist() if isinstance(values, np.ndarray) and values.ndim == 1 and values.dtype != object \
+                else values
             for i in range(self.num_envs):
                 if mask is None or mask[i]:
-                    v = values[i]
+                    v = items[i]
                     out[i][key] = v.item() if isinstance(v, np.generic) else v
         return out
 

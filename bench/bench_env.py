@@ -1,7 +1,7 @@
 """Environment speed on one machine: steps per second at the scenario's 60 s decisions.
 
     python bench/bench_env.py [--steps N] [--num-envs N] [--scenario NAME] [--train-timesteps N]
-                              [--quick] [--json PATH]
+                              [--rounds N] [--train-repeats N] [--quick] [--json PATH]
 
 Measures, each after a warm-up (numba's cache, the first resets), with random masked actions
 and the episodes' resets included:
@@ -9,17 +9,22 @@ and the episodes' resets included:
 * one environment (``gymnasium.make``) of each id;
 * the native vector environment (``gymnasium.make_vec(..., vectorization_mode=
   "vector_entry_point")``, N flights in one numba call) on 1 and on 2 threads
-  (``numba.set_num_threads``), env-steps per second, and the ratio;
+  (``numba.set_num_threads``), env-steps per second, and the ratio: one environment, the thread
+  counts taking turns in ``--rounds`` rounds of blocks, the best block's rate kept (as
+  bench_flight.py keeps the best flight: this shared machine's timings scatter by tens of per
+  cent; the medians are printed and written beside it); its actions drawn for all flights at
+  once (:func:`hale_env.envs.actions.sample_allowed_batch`);
 * Gymnasium's process-based ``AsyncVectorEnv`` with 2 workers, for comparison;
 * MaskablePPO (``configs/agents/maskable-ppo.yaml``, torch on one thread) training on the native
   vector environment through :class:`agents.vec.HaleVecEnv`: timesteps per second of
-  ``learn()``, rollouts and gradient steps together (needs the ``[rl]`` extra; skipped without
-  it, and said so).
+  ``learn()``, rollouts and gradient steps together, the best of ``--train-repeats`` calls
+  (needs the ``[rl]`` extra; skipped without it, and said so).
 
 ``--json PATH`` writes ``{"single_steps_per_s": .., "vector_steps_per_s": {"1": .., "2": ..},
-"vector_thread_ratio": .., "async_steps_per_s": .., "train_timesteps_per_s": .., ...}``; the
-README's speed table comes from it. Targets (issue "One flight state, many flights at once"):
-vector >= 1000 env-steps/s per core, >= 1.8x from 1 to 2 threads, training >= 1000 timesteps/s.
+"vector_steps_per_s_median": {..}, "vector_thread_ratio": .., "vector_thread_ratio_median": ..,
+"async_steps_per_s": .., "train_timesteps_per_s": .., ...}``; the README's speed table comes
+from it. Targets (issue "One flight state, many flights at once"): vector >= 1000 env-steps/s
+per core, >= 1.8x from 1 to 2 threads, training >= 1000 timesteps/s.
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ import numpy as np  # noqa: E402
 
 import hale_env  # noqa: E402,F401
 from common import write_json  # noqa: E402  (bench/common.py)
-from hale_env.envs.actions import sample_allowed  # noqa: E402
+from hale_env.envs.actions import sample_allowed, sample_allowed_batch  # noqa: E402
 
 IDS = ("hale_env/StarNav-v0", "hale_env/StarNavManoeuvre-v0", "hale_env/StarNavJoint-v0")
 
@@ -61,26 +66,51 @@ def single(env_id: str, scenario: str, steps: int) -> float:
     return rate
 
 
-def native(env_id: str, scenario: str, steps: int, num_envs: int, threads: int) -> float:
-    numba.set_num_threads(threads)
+def _native_env(env_id: str, scenario: str, num_envs: int):
     envs = gymnasium.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", scenario=scenario)
     rng = np.random.default_rng(0)
     envs.reset(seed=0)
     space = envs.single_action_space
 
-    def actions():
+    def step():  # random allowed actions, all flights' drawn at once (the action source costs little)
         masks = envs.unwrapped.action_masks() if hasattr(envs, "unwrapped") else envs.action_masks()
-        return np.array([sample_allowed(space, m, rng) for m in masks])
+        envs.step(sample_allowed_batch(space, masks, rng))  # next-step autoreset: the resets are inside
 
     for _ in range(5):
-        envs.step(actions())
+        step()
+    return envs, step
+
+
+def native(env_id: str, scenario: str, steps: int, num_envs: int, threads: int) -> float:
+    numba.set_num_threads(threads)
+    envs, step = _native_env(env_id, scenario, num_envs)
     n, t0 = 0, time.perf_counter()
     while n < steps:
-        envs.step(actions())  # next-step autoreset: the resets are inside
+        step()
         n += num_envs
     rate = n / (time.perf_counter() - t0)
     envs.close()
     return rate
+
+
+def native_threads(env_id: str, scenario: str, steps: int, num_envs: int, threads: int, rounds: int) -> dict:
+    """Env-steps/s of one native vector env on 1, ..., ``threads`` threads, measured in
+    ``rounds`` rounds of blocks of ``steps`` env-steps, the thread counts taking turns (so a
+    slow spell of this shared machine falls on all of them alike): per thread count the best
+    block's rate and the median block's."""
+    envs, step = _native_env(env_id, scenario, num_envs)
+    blocks: dict[int, list[float]] = {k: [] for k in range(1, threads + 1)}
+    for _ in range(rounds):
+        for k in blocks:
+            numba.set_num_threads(k)
+            step()  # the first step on a new thread count: not timed
+            n, t0 = 0, time.perf_counter()
+            while n < steps:
+                step()
+                n += num_envs
+            blocks[k].append(n / (time.perf_counter() - t0))
+    envs.close()
+    return {str(k): {"best": max(v), "median": float(np.median(v))} for k, v in blocks.items()}
 
 
 def process_based(scenario: str, steps: int, num_envs: int = 2) -> float:
@@ -98,7 +128,7 @@ def process_based(scenario: str, steps: int, num_envs: int = 2) -> float:
     return rate
 
 
-def train_rate(scenario: str, num_envs: int, timesteps: int, threads: int) -> float | None:
+def train_rate(scenario: str, num_envs: int, timesteps: int, threads: int, repeats: int = 1) -> float | None:
     try:
         import torch
         from sb3_contrib import MaskablePPO
@@ -115,9 +145,11 @@ def train_rate(scenario: str, num_envs: int, timesteps: int, threads: int) -> fl
     env = make_vec_env("hale_env/StarNav-v0", scenario, num_envs, 0, "maskable-ppo", vec="native")
     model = MaskablePPO(policy, env, seed=0, device="cpu", **hp)
     model.learn(hp.get("n_steps", 512) * num_envs)  # warm: the first rollout and update
-    t0 = time.perf_counter()
-    model.learn(timesteps, reset_num_timesteps=False)
-    rate = timesteps / (time.perf_counter() - t0)
+    rate = 0.0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        model.learn(timesteps, reset_num_timesteps=False)
+        rate = max(rate, timesteps / (time.perf_counter() - t0))
     env.close()
     return rate
 
@@ -128,9 +160,14 @@ def main() -> None:
     ap.add_argument("--num-envs", type=int, default=8, help="flights of the native vector env (default 8)")
     ap.add_argument("--scenario", default="day-cruise")
     ap.add_argument("--train-timesteps", type=int, default=32768, help="MaskablePPO timesteps timed (default 32768)")
+    ap.add_argument("--rounds", type=int, default=10, help="rounds of the 1-vs-2-thread blocks (default 10)")
+    ap.add_argument("--train-repeats", type=int, default=2, help="timed learn() calls, the best kept (default 2)")
     ap.add_argument("--quick", action="store_true", help="StarNav-v0 only, and no training")
     ap.add_argument("--json", default=None, metavar="PATH")
     args = ap.parse_args()
+    for name in ("steps", "num_envs", "train_timesteps", "rounds", "train_repeats"):
+        if getattr(args, name) < 1:
+            ap.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     cores = os.cpu_count()
     threads = min(2, numba.config.NUMBA_NUM_THREADS)
     out: dict = {"scenario": args.scenario, "decision_interval_s": 60, "num_envs": args.num_envs,
@@ -149,14 +186,22 @@ def main() -> None:
         row(f"{env_id}, 1 env", rate)
     out["single_steps_per_s"] = out["single_steps_per_s_by_id"][IDS[0]]
     vec_steps = max(args.steps * 2, 40 * args.num_envs)
-    out["vector_steps_per_s"] = {}
-    for k in range(1, threads + 1):
-        rate = native(IDS[0], args.scenario, vec_steps, args.num_envs, k)
-        out["vector_steps_per_s"][str(k)] = rate
-        row(f"StarNav-v0, native vector, {args.num_envs} envs, {k} thread{'s' if k > 1 else ''}", rate)
+    block = max(vec_steps // args.rounds, 20 * args.num_envs)
+    by_threads = native_threads(IDS[0], args.scenario, block, args.num_envs, threads, args.rounds)
+    out["vector_steps_per_s"] = {k: v["best"] for k, v in by_threads.items()}
+    out["vector_steps_per_s_median"] = {k: v["median"] for k, v in by_threads.items()}
+    out["vector_rounds"], out["vector_block_steps"] = args.rounds, block
+    print(f"native vector: {args.rounds} rounds of {block} env-steps per thread count, taking turns; "
+          f"best block (median block)")
+    for k, v in by_threads.items():
+        print(f"{f'StarNav-v0, native vector, {args.num_envs} envs, {k} thread' + ('s' if int(k) > 1 else ''):>52}  "
+              f"{v['best']:9.0f}  {v['best'] * 60:11,.0f}  ({v['median']:.0f})")
     if threads >= 2:
         out["vector_thread_ratio"] = out["vector_steps_per_s"]["2"] / out["vector_steps_per_s"]["1"]
-        print(f"{'native vector, 2 threads / 1 thread':>52}  {out['vector_thread_ratio']:9.2f}x")
+        out["vector_thread_ratio_median"] = (out["vector_steps_per_s_median"]["2"]
+                                             / out["vector_steps_per_s_median"]["1"])
+        print(f"{'native vector, 2 threads / 1 thread':>52}  {out['vector_thread_ratio']:9.2f}x  "
+              f"(medians {out['vector_thread_ratio_median']:.2f}x)")
     if not args.quick:
         for env_id in IDS[1:]:
             rate = native(env_id, args.scenario, vec_steps, args.num_envs, threads)
@@ -166,7 +211,7 @@ def main() -> None:
     out["async_steps_per_s"] = rate
     row("StarNav-v0, AsyncVectorEnv, 2 processes", rate)
     if not args.quick:
-        rate = train_rate(args.scenario, args.num_envs, args.train_timesteps, threads)
+        rate = train_rate(args.scenario, args.num_envs, args.train_timesteps, threads, args.train_repeats)
         out["train_timesteps_per_s"] = rate
         if rate is None:
             print("MaskablePPO training: skipped (the [rl] extra is not installed)")

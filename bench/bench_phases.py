@@ -24,7 +24,7 @@ from numba import njit  # noqa: E402
 
 from hale_env.flight import FlightBatch, FlightConfig  # noqa: E402
 from hale_env.flight.phases import (altimeter_and_feedback, ins_and_transition, propagate_covariance,  # noqa: E402
-                                    star_epoch, truth_and_imu, write_record)
+                                    matrices, star_epoch, truth_and_imu, write_record)
 
 FLIGHT_S = 4 * 3600.0
 PHASES = ("truth and IMU", "INS and transition", "covariance propagation", "star epoch, altimeter, feedback",
@@ -35,20 +35,21 @@ PHASES = ("truth and IMU", "INS and transition", "covariance propagation", "star
 def _run(f, w, records, consts, n_steps, rng_imu, rng_star, rng_alt, depth):
     c = consts.k[0]
     seg, index = consts.seg, consts.index
+    P, F, F_sum, Phi, Qd, work, L = matrices(f, w)
     n_rows = 0
     for _ in range(n_steps):
         truth_and_imu(f, w, c, seg, rng_imu)
         if depth < 2:
             continue
-        if not ins_and_transition(f, w, c):
+        if not ins_and_transition(f, w, c, F, F_sum):
             continue
         if depth >= 3:
-            propagate_covariance(f, w, c)
+            propagate_covariance(f, w, c, P, F_sum, Phi, Qd, work)
         if depth >= 4:
-            star_epoch(f, w, c, index, rng_star)
-            altimeter_and_feedback(f, w, c, rng_alt)
+            star_epoch(f, w, c, index, rng_star, P)
+            altimeter_and_feedback(f, w, c, rng_alt, P)
         if depth >= 5:
-            write_record(f, w, c, records[n_rows], c.check_every_update != 0)
+            write_record(f, w, c, records[n_rows], c.check_every_update != 0, P, L)
             n_rows += 1
     return n_rows
 

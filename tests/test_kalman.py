@@ -430,6 +430,23 @@ def F21_of(truth, earth_terms=True):
     return F
 
 
+@pytest.mark.parametrize("n_states", [N, N21])
+@pytest.mark.parametrize("earth_terms", [False, True])
+def test_F_matrix_without_clearing_refills_its_pattern_into_the_previous_F(n_states, earth_terms):
+    """clear=False (the flight's F, every IMU step): writing over the F of another state gives
+    the F of this one, to the bit, as clearing first does; the pattern's column lists F_COLS
+    are F_PATTERN_MARKOV's rows."""
+    taus = (INV_TAU_G, INV_TAU_A) if n_states > N else (0.0, 0.0)
+    F = np.zeros((n_states, n_states))
+    for truth in STATES:
+        fresh = np.zeros((n_states, n_states))
+        kf.F_matrix(truth.pos, truth.v, truth.C @ truth.f_b, truth.C, fresh, False, earth_terms, *taus)
+        kf.F_matrix(truth.pos, truth.v, truth.C @ truth.f_b, truth.C, F, False, earth_terms, *taus, False)
+        assert F.tobytes() == fresh.tobytes()
+    for r in range(N21):
+        assert kf.F_COLS[r, :kf.F_NNZ[r]].tolist() == np.flatnonzero(kf.F_PATTERN_MARKOV[r]).tolist()
+
+
 def test_the_gauss_markov_states_enter_like_the_constant_biases_and_decay_at_minus_one_over_tau():
     """d(dv)/dt = ... + C_b^n (nabla + nabla_gm), d(Phi)/dt = ... - C_b^n (eps + eps_gm) (eq. 43 for
     the sum), d(x_gm)/dt = -x_gm / tau; the 15-state block is F_matrix's own, and nothing is set

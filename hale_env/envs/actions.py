@@ -79,7 +79,39 @@ class ActionType:
     def decode(self, action) -> tuple[int | None, int]:
         raise NotImplementedError
 
+    def decode_batch(self, actions, which: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The actions of the rows ``which`` (N,) selects, decoded at once: (sensor set indices
+        (N,), -1 where the environment's rule chooses; manoeuvre indices (N,)); 0 in the rows
+        not selected, which are not read. An integer array of the batch's shape decodes in one
+        step; anything else, or an action outside the space, goes through :meth:`decode`, so a
+        bad action gets the same ValueError either way."""
+        which = np.asarray(which, dtype=bool)
+        n = which.shape[0]
+        sets = np.zeros(n, dtype=np.int64)
+        manoeuvres = np.zeros(n, dtype=np.int64)
+        shape = (n,) + self.space.shape
+        if (isinstance(actions, np.ndarray) and actions.shape == shape and np.issubdtype(actions.dtype, np.integer)
+                and bool(np.all(self._inside(actions)[which]))):
+            self._decode_rows(actions.astype(np.int64), sets, manoeuvres)
+            sets[~which] = 0
+            manoeuvres[~which] = 0
+            return sets, manoeuvres
+        for i in np.flatnonzero(which):
+            s_i, m_i = self.decode(actions[i])
+            sets[i] = -1 if s_i is None else s_i
+            manoeuvres[i] = m_i
+        return sets, manoeuvres
+
+    def _inside(self, actions: np.ndarray) -> np.ndarray:
+        """(N,) bool: each row of an integer array inside the space."""
+        raise NotImplementedError
+
+    def _decode_rows(self, actions: np.ndarray, sets: np.ndarray, manoeuvres: np.ndarray) -> None:
+        raise NotImplementedError
+
     def mask(self, set_mask: np.ndarray, manoeuvre_mask: np.ndarray) -> np.ndarray:
+        """The family's mask from the masks of the sensor sets and of the manoeuvres: one flight's
+        (1-D), or N flights' (rows)."""
         raise NotImplementedError
 
 
@@ -93,8 +125,15 @@ class SensorActions(ActionType):
         self._check(action)
         return int(action), HOLD_ROUTE
 
+    def _inside(self, actions):
+        return (actions >= 0) & (actions < self.n_sets)
+
+    def _decode_rows(self, actions, sets, manoeuvres):
+        sets[:] = actions
+        manoeuvres[:] = HOLD_ROUTE
+
     def mask(self, set_mask, manoeuvre_mask):
-        return set_mask
+        return np.array(set_mask, dtype=bool)
 
 
 class ManoeuvreActions(ActionType):
@@ -107,8 +146,15 @@ class ManoeuvreActions(ActionType):
         self._check(action)
         return None, int(action)
 
+    def _inside(self, actions):
+        return (actions >= 0) & (actions < N_MANOEUVRES)
+
+    def _decode_rows(self, actions, sets, manoeuvres):
+        sets[:] = -1
+        manoeuvres[:] = actions
+
     def mask(self, set_mask, manoeuvre_mask):
-        return manoeuvre_mask
+        return np.array(manoeuvre_mask, dtype=bool)
 
 
 class JointActions(ActionType):
@@ -122,8 +168,15 @@ class JointActions(ActionType):
         a = np.asarray(action, dtype=np.int64)
         return int(a[0]), int(a[1])
 
+    def _inside(self, actions):
+        return np.all((actions >= 0) & (actions < self.space.nvec), axis=1)
+
+    def _decode_rows(self, actions, sets, manoeuvres):
+        sets[:] = actions[:, 0]
+        manoeuvres[:] = actions[:, 1]
+
     def mask(self, set_mask, manoeuvre_mask):
-        return np.concatenate([set_mask, manoeuvre_mask])
+        return np.concatenate([np.asarray(set_mask, dtype=bool), np.asarray(manoeuvre_mask, dtype=bool)], axis=-1)
 
 
 ACTION_TYPES = {cls.family: cls for cls in (SensorActions, ManoeuvreActions, JointActions)}
@@ -150,5 +203,29 @@ def sample_allowed(space: spaces.Space, mask: np.ndarray, rng: np.random.Generat
     return np.array(out)
 
 
+def _pick(masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Per row of the (N, n) bool ``masks``, the index of a uniformly drawn True."""
+    counts = masks.sum(axis=1)
+    if np.any(counts == 0):
+        raise ValueError(f"rows {np.flatnonzero(counts == 0).tolist()} of the masks allow no action")
+    k = np.minimum((rng.random(masks.shape[0]) * counts).astype(np.int64), counts - 1)
+    return np.argmax(np.cumsum(masks, axis=1) > k[:, None], axis=1)
+
+
+def sample_allowed_batch(space: spaces.Space, masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """One uniformly random allowed action per row of the (N, mask size) ``masks`` (a vector
+    environment's ``action_masks()``), drawn at once: (N,) for a ``Discrete`` space, (N, k) for
+    a ``MultiDiscrete`` one, each component drawn from its own flags."""
+    masks = np.asarray(masks, dtype=bool)
+    if isinstance(space, spaces.Discrete):
+        return _pick(masks, rng)
+    cols, k = [], 0
+    for n in space.nvec:
+        cols.append(_pick(masks[:, k:k + int(n)], rng))
+        k += int(n)
+    return np.stack(cols, axis=1)
+
+
 __all__ = ["ActionType", "SensorActions", "ManoeuvreActions", "JointActions", "ACTION_TYPES", "ACTION_FAMILIES",
-           "MANOEUVRES", "N_MANOEUVRES", "HOLD_ROUTE", "action_type", "sensor_sets", "sample_allowed"]
+           "MANOEUVRES", "N_MANOEUVRES", "HOLD_ROUTE", "action_type", "sensor_sets", "sample_allowed",
+           "sample_allowed_batch"]

@@ -23,13 +23,12 @@ from ..scenario import ScenarioConfig, draw_start, route_command
 from ..sim.autopilot import G_SIZE, Guidance, with_command
 from ..sim.sensor_sky import SK_EXCLUDED, SK_MAG, SK_SIZE
 from ..sim.star_sensor import N_SENSORS, StarSensors
-from ..sim.trajectory import S_POS, S_T
+from ..sim.trajectory import S_T
 from ..sky.ephemeris import EphemerisStream
-from ..units import DEG
-from .actions import MANOEUVRES, N_MANOEUVRES, action_type, sensor_sets
-from .observation import (N_OBS, check_finite, observe_batch, observe_serial, position_sigma_m, route_at, route_table,
-                          sky_batch, sky_serial, track_offset)
-from .route import PL_LAT, PL_LON, PL_SIZE, capture_heading_offset_deg, interval_offsets, interval_offsets_serial, plan_start
+from .actions import HOLD_ROUTE, MANOEUVRES, N_MANOEUVRES, action_type, sensor_sets
+from .observation import N_OBS, check_finite, observe_serial, position_sigma_m, route_table, sky_batch, sky_serial
+from .outcome import OUTCOME_COLUMNS, O_SIZE, end_batch, end_serial, outcome_params
+from .route import PL_SIZE, capture_heading_offset_deg, estimated_offsets_rows, plan_start
 
 CLIMB, DESCEND = MANOEUVRES.index("climb"), MANOEUVRES.index("descend")
 
@@ -68,7 +67,6 @@ class StarNavCore:
         self._along = np.zeros((self.n, n_rows))
         self.speed_mps = float(sc.flight.plan.speed_mps)
         self.corridor_m = None if sc.route.corridor_km is None else 1000.0 * sc.route.corridor_km
-        self.lag_limit_m = np.inf if sc.route.lag_km is None else 1000.0 * sc.route.lag_km
         self.n_last = np.zeros(self.n, dtype=np.int64)
         # the scenario's manoeuvre limits as the autopilot reads them, validated once; each decision
         # adds its heading, altitude and weave (sim.autopilot.with_command)
@@ -78,6 +76,8 @@ class StarNavCore:
                                       roll_rate_deg_s=m.roll_rate_deg_s,
                                       pitch_rate_deg_s=m.pitch_rate_deg_s).limits_vector()
         self._sky: tuple[int, np.ndarray] | None = None  # (batch.version, predicted sky) last computed
+        self._next_obs: tuple | None = None  # (batch.version, observations, sky, counts) the last step made
+        self._outcome_q, self._cost_terms = outcome_params(sc)
 
     # --- episodes ------------------------------------------------------------------------------
 
@@ -114,12 +114,14 @@ class StarNavCore:
         """(observations (N, N_OBS) float32, predicted sky (N, 3, SK_SIZE), predicted stars (N, 3))
         of every flight now."""
         N = self.n
+        made, self._next_obs = self._next_obs, None
+        if made is not None and made[0] == self.batch.version:  # the step that just ended made them
+            return check_finite(made[1]), made[2], made[3]
         out = np.empty((N, N_OBS))
         sky = np.empty((N, N_SENSORS, SK_SIZE))
         counts = np.empty((N, N_SENSORS), dtype=np.int64)
-        kernel = observe_batch if self.parallel else observe_serial
-        kernel(self.batch.rows, self.onboard.consts, self.route, self.start_heading, self.start_altitude, self.plans,
-               self.last, self.n_last, out, sky, counts)
+        observe_serial(self.batch.rows, self.onboard.consts, self.route, self.start_heading, self.start_altitude,
+                       self.plans, self.last, self.n_last, out, sky, counts)
         self._sky = (self.batch.version, sky)  # the masks that follow need this sky: kept, not recomputed
         return check_finite(out), sky, counts
 
@@ -152,7 +154,7 @@ class StarNavCore:
     def action_masks(self) -> np.ndarray:
         """(N, mask size): the family's masks of every flight (sb3-contrib convention)."""
         set_mask, man = self.masks()
-        return np.stack([self.actions.mask(set_mask[i], man[i]) for i in range(self.n)])
+        return self.actions.mask(set_mask, man)
 
     # --- one decision interval -------------------------------------------------------------------
 
@@ -161,7 +163,9 @@ class StarNavCore:
         chosen = set(order[: self.scenario.max_active_sensors])
         return tuple(j in chosen for j in range(N_SENSORS))
 
-    def _guidance(self, i: int, manoeuvre: int) -> np.ndarray:
+    def _guidance(self, i: int, manoeuvre: int, cross_m: float | None = None) -> np.ndarray:
+        """Flight i's autopilot vector for the manoeuvre (``cross_m``: its estimated offset right
+        of the track, when known already)."""
         sc = self.scenario
         m = sc.manoeuvre
         route_heading, route_alt = route_command(sc, self.time(i), self.starts[i])
@@ -170,7 +174,7 @@ class StarNavCore:
         if name == "hold_route":
             self.route_alt_offset[i] = 0.0
             if self.corridor_m is not None:  # past half the corridor, back towards the track (own estimate)
-                x = self.estimated_offsets(i)[0]
+                x = self.estimated_offsets(i)[0] if cross_m is None else cross_m
                 if abs(x) > 0.5 * self.corridor_m:
                     heading = (route_heading + capture_heading_offset_deg(x, self.speed_mps,
                                                                           m.heading_offset_deg)) % 360.0
@@ -189,13 +193,20 @@ class StarNavCore:
         self.route_alt_offset[i] = alt - route_alt
         return with_command(self._guide_limits, heading, alt, weave)
 
+    def _estimated_offsets_all(self) -> np.ndarray:
+        """(N, 2): every flight's (offset right of its planned track, ahead of its planned
+        position) now, m, by its navigator's position."""
+        out = np.empty((self.n, 2))
+        estimated_offsets_rows(self.batch.rows, self.route, self.start_heading, self.start_altitude, self.plans, out)
+        return out
+
     def estimated_offsets(self, i: int) -> tuple[float, float]:
         """Flight i's (offset right of its planned track, lag behind its planned position) now, m,
         by its navigator's position."""
-        pos = self.batch.rows["pos_ins"][i]
-        heading, h = route_at(self.route, self.time(i), self.start_heading[i], self.start_altitude[i])
-        cross, along = track_offset(pos[0], pos[1], self.plans[i, PL_LAT], self.plans[i, PL_LON], h, heading * DEG)
-        return float(cross), float(-along)
+        out = np.empty((1, 2))
+        estimated_offsets_rows(self.batch.rows[i:i + 1], self.route, self.start_heading[i:i + 1],
+                               self.start_altitude[i:i + 1], self.plans[i:i + 1], out)
+        return float(out[0, 0]), float(-out[0, 1])
 
     def position_sigma_m(self, i: int) -> tuple[float, float]:
         """Flight i's filter's 1-sigma (north, east) position error now, m (the observation's)."""
@@ -211,96 +222,61 @@ class StarNavCore:
         sc = self.scenario
         N = self.n
         which = np.asarray(which, dtype=bool)
-        decoded = [self.actions.decode(actions[i]) if which[i] else (0, 0) for i in range(N)]
-        sky = None
-        if any(d[0] is None for d in decoded):
+        sensor_index, manoeuvre = self.actions.decode_batch(actions, which)  # -1: the environment's rule
+        stepped = np.flatnonzero(which)
+        if np.any(sensor_index[stepped] < 0):
             sky = self.predicted_sky()
-        active = np.zeros((N, N_SENSORS), dtype=bool)
-        sensor_index = np.zeros(N, dtype=np.int64)
-        manoeuvre = np.zeros(N, dtype=np.int64)
+            for i in stepped[sensor_index[stepped] < 0]:
+                sensor_index[i] = self.sensor_sets.index(self._rule_sensors(sky[i]))
+        active = self._set_matrix[sensor_index] & which[:, None]
         guide = np.zeros((N, G_SIZE))
         mags = np.broadcast_to(self.sensors.mag_limit, (N, N_SENSORS)).copy()
-        for i in np.flatnonzero(which):
-            s_i, m_i = decoded[i]
-            if s_i is None:
-                s_i = self.sensor_sets.index(self._rule_sensors(sky[i]))
-            sensor_index[i], manoeuvre[i] = s_i, m_i
-            active[i] = self.sensor_sets[s_i]
-            guide[i] = self._guidance(i, m_i)
+        # the estimated offsets from the track that hold_route steers by, every flight's at once
+        cross = (self._estimated_offsets_all()[:, 0] if self.corridor_m is not None
+                 and np.any(manoeuvre[stepped] == HOLD_ROUTE) else None)
+        for i in stepped:
+            guide[i] = self._guidance(i, int(manoeuvre[i]), None if cross is None else float(cross[i]))
             if sc.magnitude_schedule is not None:
                 mags[i] = sc.magnitude_schedule[self.onboard.schedule_index(self.time(i))]
-        records, written = self.batch.advance(sc.decision_interval_s, active, mags, guide, which)
+        records, written = self.batch.advance(sc.decision_interval_s, active, mags, guide, which, records_out=self.last)
         self.steps[which] += 1
-        for i in np.flatnonzero(which):
-            self.last[i, :written[i]] = records[i, :written[i]]
-            self.n_last[i] = written[i]
-        cross, along = self._cross, self._along
-        cross.fill(0.0)
-        along.fill(0.0)
-        (interval_offsets if self.parallel else interval_offsets_serial)(
-            self.plans, records["t"], records["truth_position"], written, which, self.route, self.start_heading,
-            self.start_altitude, self.speed_mps, cross, along)
-        out = self._outcome(records, written, which, cross, along)
-        out.update(cross_track_m=cross[:, -1].copy(), along_track_lag_m=-along[:, -1])
+        out = self._end_interval(records, written, which)
         out.update(sensor_set=sensor_index, manoeuvre=manoeuvre, active=active, records=records, written=written)
         return out
 
-    def _outcome(self, records: np.ndarray, written: np.ndarray, which: np.ndarray, cross: np.ndarray,
-                 along: np.ndarray) -> dict[str, Any]:
-        """The interval's costs, reward and end of each flight (the rows of an interval all have
-        the same length, (decision interval) / (update interval); ``cross`` and ``along`` their
-        truth's offsets from the planned position)."""
-        costs = self._costs(records, cross, along)
-        reward, att_rms, mean_err = self._reward(records, costs)
-        diverged, envelope = self._terminated(records, reward)
-        terminated = (diverged | envelope) & which
+    def _end_interval(self, records: np.ndarray, written: np.ndarray, which: np.ndarray) -> dict[str, Any]:
+        """The interval's end, in one numba pass over the flights (:mod:`hale_env.envs.outcome`,
+        the template :func:`~hale_env.envs.outcome.interval_end_row`: the truth's offsets from the
+        plan, then ``costs_row``, ``reward_row``, ``terminated_row``), which also makes every
+        flight's next observation (kept for :meth:`observations`). The records of the interval
+        are the flights' last interval (``self.last``, written in place by the flights)."""
+        N = self.n
+        if np.any(written[which] != records.shape[1]):  # cannot happen: every interval is whole updates
+            raise RuntimeError(f"an interval wrote {written[which]} rows, not the {records.shape[1]} of a decision")
+        res = np.zeros((N, O_SIZE))
+        cross, along = self._cross, self._along
+        cross.fill(0.0)
+        along.fill(0.0)
+        obs = np.empty((N, N_OBS))
+        sky = np.empty((N, N_SENSORS, SK_SIZE))
+        counts = np.empty((N, N_SENSORS), dtype=np.int64)
+        (end_batch if self.parallel else end_serial)(
+            self.batch.rows, records, written, which, self.plans, self.route, self.start_heading, self.start_altitude,
+            self._outcome_q, self._cost_terms, cross, along, res, self.onboard.consts, self.n_last, obs, sky, counts)
+        self._sky = (self.batch.version, sky)
+        self._next_obs = (self.batch.version, obs, sky, counts)
+        return self._outcome(res, which, cross, along)
+
+    def _outcome(self, res: np.ndarray, which: np.ndarray, cross: np.ndarray, along: np.ndarray) -> dict[str, Any]:
+        """The step's (N,) arrays from the outcome table (zero for a flight not stepped): reward,
+        terminated, truncated, the costs and the infos' quantities."""
+        col = {name: res[:, k] for k, name in enumerate(OUTCOME_COLUMNS)}
+        diverged, envelope = col.pop("diverged") > 0.5, col.pop("envelope_broken") > 0.5
+        terminated = diverged | envelope
         truncated = ~terminated & (self.steps >= self.scenario.n_steps) & which
-        return {"reward": np.where(which, reward, 0.0), "terminated": terminated, "truncated": truncated,
-                "diverged": diverged & which, "envelope_broken": envelope & which, "attitude_rms_arcsec": att_rms,
-                "mean_horizontal_error_m": mean_err, **costs}
-
-    def _costs(self, records: np.ndarray, cross: np.ndarray, along: np.ndarray) -> dict[str, np.ndarray]:
-        """The Safety-Gymnasium style costs of the interval: sensor-fractions of the interval spent
-        running inside the sun's, the moon's and the horizon's zones; the fraction of it the truth
-        spent outside the route's corridor, across or along (``cost_route``); the sensor-seconds run
-        (``cost_power``); ``cost`` sums those the scenario names (``reward.cost_terms``)."""
-        on = records["sensor_on"].view(bool)
-        costs = {
-            "cost_sun": np.mean(np.sum(on & records["in_sun"].view(bool), axis=2), axis=1),
-            "cost_moon": np.mean(np.sum(on & records["in_moon"].view(bool), axis=2), axis=1),
-            "cost_horizon": np.mean(np.sum(on & records["low_elevation"].view(bool), axis=2), axis=1),
-            "cost_route": (np.zeros(self.n) if self.corridor_m is None else
-                           np.mean((np.abs(cross) > self.corridor_m) | (np.abs(along) > self.lag_limit_m), axis=1)),
-            "cost_power": np.sum(on, axis=(1, 2)) * self.scenario.flight.navigator.update_interval_s,
-        }
-        costs["cost"] = sum(costs[f"cost_{name}"] for name in self.scenario.reward.cost_terms) + np.zeros(self.n)
-        return costs
-
-    def _reward(self, records: np.ndarray, costs: dict[str, np.ndarray]):
-        """-(position_weight * mean horizontal error in km + attitude_weight * RMS attitude error
-        in arcsec + cost_weight * cost + route_weight * cost_route + power_weight * cost_power)
-        over the interval (``scenario.reward``); also the RMS
-        attitude error and the mean horizontal error."""
-        err = records["horizontal_error_m"]
-        mean_err = np.mean(err, axis=1)
-        att_rms = np.sqrt(np.mean(np.sum(records["attitude_error_arcsec"] ** 2, axis=2), axis=1))
-        w = self.scenario.reward
-        reward = -(w.position_weight * (mean_err / 1000.0) + w.attitude_weight * att_rms + w.cost_weight * costs["cost"]
-                   + w.route_weight * costs["cost_route"] + w.power_weight * costs["cost_power"])
-        return reward, att_rms, mean_err
-
-    def _terminated(self, records: np.ndarray, reward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(diverged, envelope broken): the true horizontal error past ``divergence_m`` or a
-        non-finite reward; the truth outside the altitude envelope (100 m margin) or past 80 deg
-        of latitude."""
-        sc = self.scenario
-        truth = self.batch.rows["truth"]
-        h_true = truth[:, S_POS + 2]
-        with np.errstate(invalid="ignore"):
-            diverged = (np.max(records["horizontal_error_m"], axis=1) > sc.divergence_m) | ~np.isfinite(reward)
-            envelope = ~((sc.altitude_min_m - 100.0 <= h_true) & (h_true <= sc.altitude_max_m + 100.0)) | (
-                np.abs(truth[:, S_POS]) > 80 * DEG)
-        return diverged, envelope
+        return {**col, "terminated": terminated, "truncated": truncated, "diverged": diverged,
+                "envelope_broken": envelope, "cross_track_m": cross[:, -1].copy(), "along_track_lag_m": -along[:, -1],
+                "time_s": self.batch.rows["truth"][:, S_T].copy()}
 
     def info(self, i: int, out: dict[str, Any]) -> dict[str, Any]:
         """The info dict of flight i after a step (the single environment's)."""

@@ -1,8 +1,9 @@
 """The observation of the environments: its layout element by element (:data:`OBSERVATION_LAYOUT`,
 from which the class docstring's table is generated) and the numba kernels that build it from the
 aircraft's own view (:mod:`hale_env.onboard`), never the truth: :func:`observe_row` for one
-flight, :func:`observe_batch` for many in parallel; the single and the vector environments both
-call :func:`observe_batch`, so they give the same bits."""
+flight (a step's pass over its flights, :mod:`hale_env.envs.outcome`, calls it for each),
+:func:`observe_serial` for many after a reset; the single and the vector environments both run
+the same functions, so they give the same bits."""
 
 from __future__ import annotations
 
@@ -254,29 +255,12 @@ def observe_row(f, oc, rt, start_heading_deg, start_altitude_m, plan, last, n_la
         out[I_STAR_FRAC] = with_stars / n_last
 
 
-@njit(cache=True, parallel=True, nogil=True)
-def observe_batch(rows, oc, rt, start_heading_deg, start_altitude_m, plans, last, n_last, out, sky, counts):
-    """:func:`observe_row` for every flight of ``rows``, in parallel (``last`` (N, R) the records
-    of the last interval, ``n_last`` (N,) their rows, ``plans`` (N, 3) the planned positions now,
-    hale_env.envs.route)."""
-    (index, C_b_s, tan_half_fov, mag_limit, schedule, schedule_period_s, use_background, bg_params, excl_params,
-     sky_on) = oc
-    (u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start, band_height_rad) = index
-    (episode_s, leg_s, leg_heading_deg, leg_altitude_m, repeat) = rt
-    for i in prange(rows.shape[0]):
-        k = np.int64(i)
-        oci = OnboardConsts(StarIndex(u, mag, hip, catalog_row, band_first_cell, band_n_ra, cell_start,
-                                      band_height_rad), C_b_s, tan_half_fov, mag_limit, schedule, schedule_period_s,
-                            use_background, bg_params, excl_params, sky_on)
-        rti = RouteTable(episode_s, leg_s, leg_heading_deg, leg_altitude_m, repeat)
-        observe_row(rows[k], oci, rti, start_heading_deg[k], start_altitude_m[k], plans[k], last[k], n_last[k], out[k],
-                    sky[k], counts[k])
-
-
 @njit(cache=True, nogil=True)
 def observe_serial(rows, oc, rt, start_heading_deg, start_altitude_m, plans, last, n_last, out, sky, counts):
-    """:func:`observe_batch` without threads (a batch of one: a process that has run no parallel
-    region stays safe to fork)."""
+    """:func:`observe_row` for every flight of ``rows`` (``last`` (N, R) the records of the last
+    interval, ``n_last`` (N,) their rows, ``plans`` (N, 3) the planned positions now,
+    hale_env.envs.route), one after the other: after a reset (a step makes its observations in
+    its own pass over the flights, hale_env.envs.outcome, parallel when there are several)."""
     for i in range(rows.shape[0]):
         observe_row(rows[i], oc, rt, start_heading_deg[i], start_altitude_m[i], plans[i], last[i], n_last[i], out[i],
                     sky[i], counts[i])
@@ -324,5 +308,5 @@ def check_finite(obs: np.ndarray) -> np.ndarray:
 
 
 __all__ = ["OBSERVATION_LAYOUT", "N_OBS", "INDEX", "LOW", "HIGH", "observation_bounds", "SENSOR_BLOCK", "PER_SENSOR", "layout_table",
-           "RouteTable", "route_table", "route_at", "track_offset", "position_sigma_m", "observe_row", "observe_batch", "observe_serial", "sky_row",
+           "RouteTable", "route_table", "route_at", "track_offset", "position_sigma_m", "observe_row", "observe_serial", "sky_row",
            "sky_serial", "sky_batch", "check_finite"]

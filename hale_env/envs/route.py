@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..earth import radii
+from ..sim.trajectory import S_T
 from ..units import DEG
 from .observation import route_at, track_offset
 
@@ -125,6 +126,17 @@ def interval_offsets_serial(plans, t_rows, pos_rows, n_rows, which, rt, start_he
                           start_altitude_m[i], v, cross[i], along[i])
 
 
+@njit(cache=True)
+def estimated_offsets_rows(rows, rt, start_heading_deg, start_altitude_m, plans, out):
+    """Each flight's (offset right of its planned track, offset ahead of its planned position)
+    now, m, by its navigator's position (rows' pos_ins at their time), into ``out`` (N, 2)."""
+    for i in range(rows.shape[0]):
+        f = rows[i]
+        heading, h = route_at(rt, f.truth[S_T], start_heading_deg[i], start_altitude_m[i])
+        out[i, 0], out[i, 1] = track_offset(f.pos_ins[0], f.pos_ins[1], plans[i, PL_LAT], plans[i, PL_LON], h,
+                                            heading * DEG)
+
+
 def plan_start(lat_deg: float, lon_deg: float) -> np.ndarray:
     """The plan of a flight at its start (t = 0)."""
     plan = np.zeros(PL_SIZE)
@@ -140,4 +152,4 @@ def capture_heading_offset_deg(cross_m: float, speed_mps: float, limit_deg: floa
 
 
 __all__ = ["PLAN_STEP_S", "TRACK_CAPTURE_S", "PL_LAT", "PL_LON", "PL_T", "PL_SIZE", "leg_end", "plan_advance",
-           "track_offset", "interval_offsets", "interval_offsets_serial", "plan_start", "capture_heading_offset_deg"]
+           "track_offset", "interval_offsets", "interval_offsets_serial", "estimated_offsets_rows", "plan_start", "capture_heading_offset_deg"]

@@ -131,8 +131,7 @@ class StarNavVectorEnv(VectorEnv):
         stepped = np.flatnonzero(which)
         if stepped.size:
             for key in INFO_KEYS:
-                values = self._info_values(key, out)
-                infos = self._add_vector_info(infos, key, values, which)
+                infos = self._add_vector_info(infos, key, out[key], which)
         done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             for i in np.flatnonzero(done):
@@ -166,23 +165,13 @@ class StarNavVectorEnv(VectorEnv):
 
     # --- infos ---------------------------------------------------------------------------------------
 
-    def _info_values(self, key: str, out: dict[str, Any]) -> np.ndarray:
-        if key == "time_s":
-            return np.array([self.core.time(i) for i in range(self.num_envs)])
-        if key == "horizontal_error_m":
-            return self._last_row(out, "horizontal_error_m")
-        if key == "altitude_error_m":
-            return self._last_row(out, "altitude_error_m")
-        return np.asarray(out[key])
-
-    @staticmethod
-    def _last_row(out, field):
-        rec, n = out["records"], out["written"]
-        return np.array([rec[i, n[i] - 1][field] if n[i] > 0 else 0.0 for i in range(rec.shape[0])])
-
     def _add_vector_info(self, infos, key, values, mask):
-        infos[key] = np.where(mask, values, np.zeros_like(values)) if key not in infos else np.where(mask, values, infos[key])
-        infos[f"_{key}"] = mask.copy() if f"_{key}" not in infos else (infos[f"_{key}"] | mask)
+        if key not in infos:
+            infos[key] = np.array(values) if mask.all() else np.where(mask, values, np.zeros_like(values))
+            infos[f"_{key}"] = mask.copy()
+        else:
+            infos[key] = np.where(mask, values, infos[key])
+            infos[f"_{key}"] = infos[f"_{key}"] | mask
         return infos
 
 

@@ -229,12 +229,15 @@ class FlightBatch:
         return int(round(n_steps))
 
     def advance(self, seconds: float, active: np.ndarray | None = None, mag_limit: np.ndarray | None = None,
-                guidance: np.ndarray | None = None, which: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+                guidance: np.ndarray | None = None, which: np.ndarray | None = None,
+                records_out: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Fly every flight (or those ``which`` (N,) bool selects) ``seconds`` more (a whole
         number of IMU periods). ``active`` (N, 3) bool: the sensors on (default all);
         ``mag_limit`` (N, 3): caps of the limiting magnitude (default the sensors' own);
         ``guidance`` (N, G_SIZE) autopilot vectors (:meth:`hale_env.sim.autopilot.Guidance.vector`),
-        or None to fly the plan's segments.
+        or None to fly the plan's segments. ``records_out``: an (N, R) array of RECORD_DTYPE to
+        write the rows into (R at least the rows of the interval; the rows of a flight left alone
+        are not touched) instead of a new one.
 
         Returns (records (N, rows) of RECORD_DTYPE, rows written (N,), 0 for a flight left alone)."""
         self.version += 1
@@ -269,7 +272,16 @@ class FlightBatch:
             t = float(rows[i]["truth"][S_T])
             self._cover(i, t, t + seconds)
         n_rows = int(np.max((rows["sub_step"] + n_steps) // self.update_every))
-        records = np.zeros((N, n_rows), RECORD_DTYPE)
+        if records_out is None:
+            records = np.zeros((N, n_rows), RECORD_DTYPE)
+        else:
+            if not (isinstance(records_out, np.ndarray) and records_out.dtype == RECORD_DTYPE and records_out.ndim == 2
+                    and records_out.shape[0] == N and records_out.shape[1] >= n_rows
+                    and records_out.flags.c_contiguous):
+                raise ValueError(f"records_out must be a C-contiguous ({N}, >= {n_rows}) array of RECORD_DTYPE, got "
+                                 f"{getattr(records_out, 'dtype', type(records_out))} of shape "
+                                 f"{getattr(records_out, 'shape', None)}")
+            records = records_out[:, :n_rows]
         written = np.zeros(N, dtype=np.int64)
         rng_imu, rng_star, rng_alt = self._typed_lists()
         if self.parallel and N > 1:

@@ -14,7 +14,8 @@ import numpy as np
 from numba import njit, prange
 
 from ..sky.catalog import StarIndex
-from .phases import altimeter_and_feedback, ins_and_transition, propagate_covariance, star_epoch, truth_and_imu, write_record
+from .phases import (altimeter_and_feedback, ins_and_transition, matrices, propagate_covariance, star_epoch,
+                     truth_and_imu, write_record)
 from .state import FlightConsts
 
 
@@ -26,16 +27,18 @@ def advance_flight(f, w, records, c, n_steps, rng_imu, rng_star, rng_alt):
     reference counting at 10 Hz) and the segment table or the star index where they need it."""
     k_c = c.k[0]
     seg, index = c.seg, c.index
+    P, F, F_sum, Phi, Qd, work, L = matrices(f, w)
     n_rows = 0
     for k in range(n_steps):
         truth_and_imu(f, w, k_c, seg, rng_imu)
-        if not ins_and_transition(f, w, k_c):
+        if not ins_and_transition(f, w, k_c, F, F_sum):
             continue
-        propagate_covariance(f, w, k_c)
-        star_epoch(f, w, k_c, index, rng_star)
-        altimeter_and_feedback(f, w, k_c, rng_alt)
+        propagate_covariance(f, w, k_c, P, F_sum, Phi, Qd, work)
+        star_epoch(f, w, k_c, index, rng_star, P)
+        altimeter_and_feedback(f, w, k_c, rng_alt, P)
         # the last update of this call: fewer IMU steps left than an update interval
-        write_record(f, w, k_c, records[n_rows], k_c.check_every_update != 0 or n_steps - 1 - k < k_c.update_every)
+        write_record(f, w, k_c, records[n_rows], k_c.check_every_update != 0 or n_steps - 1 - k < k_c.update_every,
+                     P, L)
         n_rows += 1
     return n_rows
 

@@ -49,6 +49,16 @@ def square(flat, n):
 
 
 @njit(cache=True)
+def matrices(f, w):
+    """The filter's n_x x n_x matrices of flight row ``f`` and scratch ``w`` as views, made once
+    per advance (a reshape at 10 Hz costs more than the arithmetic around it): P, F, F_sum, Phi,
+    Qd, work, L."""
+    n = f.n_x
+    return (square(f.P, n), square(w.F, n), square(f.F_sum, n), square(w.Phi, n), square(w.Qd, n), square(w.work, n),
+            square(w.L, n))
+
+
+@njit(cache=True)
 def _transpose(A, out):
     for i in range(3):
         for j in range(3):
@@ -131,9 +141,11 @@ def truth_and_imu(f, w, c, seg, rng_imu):
 
 
 @njit(cache=True)
-def ins_and_transition(f, w, c):
+def ins_and_transition(f, w, c, F, F_sum):
     """The INS compensates its bias estimates (the Gauss-Markov parts decaying), mechanises one
-    step, and F dt adds to the interval's sum. True when the step ends an update interval."""
+    step, and F dt adds to the interval's sum (``F``, ``F_sum``: the n_x x n_x views of w.F and
+    f.F_sum, :func:`matrices`, made once per advance rather than at 10 Hz). True when the step
+    ends an update interval."""
     dth, dv = w.dth, w.dv
     bias_hat, fm = f.bias_hat, f.fm
     for a in range(3):
@@ -142,10 +154,9 @@ def ins_and_transition(f, w, c):
         bias_hat[6 + a] *= fm[FM_DECAY_G]
         bias_hat[9 + a] *= fm[FM_DECAY_A]
     sins_step(f.C_ins, f.vel_ins, f.pos_ins, f.hist_ins, dth, dv, c.dt, w.f_n, w.sw)
-    n = f.n_x
-    F = square(w.F, n)
-    F_matrix(f.pos_ins, f.vel_ins, w.f_n, f.C_ins, F, False, True, fm[FM_INV_TAU_G], fm[FM_INV_TAU_A])
-    add_F_dt(square(f.F_sum, n), F, c.dt)
+    # F_matrix refills its pattern; the rest of the scratch F stays zero (only F_matrix writes it)
+    F_matrix(f.pos_ins, f.vel_ins, w.f_n, f.C_ins, F, False, True, fm[FM_INV_TAU_G], fm[FM_INV_TAU_A], False)
+    add_F_dt(F_sum, F, c.dt)
     f.sub_step += 1
     if f.sub_step < c.update_every:
         return False
@@ -157,13 +168,13 @@ def ins_and_transition(f, w, c):
 
 
 @njit(cache=True)
-def propagate_covariance(f, w, c):
+def propagate_covariance(f, w, c, P, F_sum, Phi, Qd, work):
     """P <- Phi P Phi^T + Qd over the update interval, Phi = I + S + S^2/2 from the interval's sum
     S of F dt (:func:`hale_env.nav.kalman.transition_from_sum`); Qd the white noises, the biases'
     process noise, the unmodelled IMU errors of the interval (its increments), the vertical
-    disturbance; then S starts again from zero."""
+    disturbance; then S starts again from zero. P, F_sum, Phi, Qd, work: the n_x x n_x views of
+    f.P, f.F_sum, w.Phi, w.Qd, w.work (:func:`matrices`)."""
     n = f.n_x
-    Qd = square(w.Qd, n)
     fm, sums, pos_ins = f.fm, f.imu_sums, f.pos_ins
     T_upd = c.update_every * c.dt
     process_noise(f.C_ins, fm[FM_Q_GYRO], fm[FM_Q_ACCEL], T_upd, Qd)
@@ -175,9 +186,8 @@ def propagate_covariance(f, w, c):
     unmodelled_process_noise(Qd, fm, sums[0:3], dv_off)
     for r in range(6):
         sums[r] = 0.0
-    F_sum, Phi = square(f.F_sum, n), square(w.Phi, n)
     transition_from_sum(F_sum, Phi)
-    propagate(square(f.P, n), Phi, Qd, square(w.work, n))
+    propagate(P, Phi, Qd, work)
     for r in range(9):  # the rows add_F_dt fills
         for k in range(n):
             F_sum[r, k] = 0.0
@@ -186,7 +196,7 @@ def propagate_covariance(f, w, c):
 
 
 @njit(cache=True)
-def star_epoch(f, w, c, index, rng_star):
+def star_epoch(f, w, c, index, rng_star, P):
     """The star sensors at the update epoch: the true and the INS frames, the sky each sensor
     faces (exclusion zones, limiting magnitude) from the true state, the stars the running,
     unexcluded sensors see (refracted, in the field, with noise), and the navigator's star
@@ -274,7 +284,7 @@ def star_epoch(f, w, c, index, rng_star):
                 v_corr[:n_star] = v_meas[:n_star]
             star_information(u_r, v_corr, n_star, C_ib_ins, w.M, w.Y)
             n = f.n_x
-            n_meas, nis = star_update(f.x[:n], square(f.P, n), w.M, w.Y, C_nb_ins, pos_ins[0], c.star_r2,
+            n_meas, nis = star_update(f.x[:n], P, w.M, w.Y, C_nb_ins, pos_ins[0], c.star_r2,
                                       w.hvec[:n], w.kwork[:2 * n], w.theta_map, w.star_scratch, w.star_order)
     w.n_star = n_star
     w.n_meas = n_meas
@@ -282,13 +292,13 @@ def star_epoch(f, w, c, index, rng_star):
 
 
 @njit(cache=True)
-def altimeter_and_feedback(f, w, c, rng_alt):
+def altimeter_and_feedback(f, w, c, rng_alt, P):
     """The altimeter's update (eq. 36, every mode), then the feedback: the filter's estimate
-    corrects the INS velocity, position, attitude and bias compensation, and x is reset."""
+    corrects the INS velocity, position, attitude and bias compensation, and x is reset (P: the
+    view of f.P, :func:`matrices`)."""
     truth = f.truth
     n = f.n_x
     x = f.x[:n]
-    P = square(f.P, n)
     h_alt = truth[S_POS + 2] + c.bias_alt + c.sigma_alt * rng_alt.standard_normal()
     w.nis += altimeter_update(x, P, f.pos_ins[2], h_alt, c.alt_r2, w.hvec[:n], w.kwork[:2 * n])
 
@@ -316,14 +326,13 @@ def altimeter_and_feedback(f, w, c, rng_alt):
 
 
 @njit(cache=True)
-def write_record(f, w, c, rec, full_check):
+def write_record(f, w, c, rec, full_check, P, L):
     """One row of the record after the update: truth errors, stars, NEES, NIS, loss, the
     filter's sigmas, its health, and the sky of each sensor. The health ``covariance_ok`` is P
     exactly symmetric and positive definite (its Cholesky factor exists) when ``full_check``,
-    else P exactly symmetric with a positive diagonal (necessary, and O(n^2) instead of O(n^3))."""
+    else P exactly symmetric with a positive diagonal (necessary, and O(n^2) instead of O(n^3)).
+    P and L: the views of f.P and w.L (:func:`matrices`)."""
     truth, C_ins, pos_ins, vel_ins = f.truth, f.C_ins, f.pos_ins, f.vel_ins
-    n = f.n_x
-    P = square(f.P, n)
     C_bn_true, C_nb_ins, E, T3 = w.C_bn_true, w.C_nb_ins, w.E, w.T3
     rec.t = w.t
     psi_i, th_i, ph_i = euler_from_C_n_b_kernel(C_ins.T)
@@ -391,7 +400,7 @@ def write_record(f, w, c, rec, full_check):
     for r in range(3):
         rec.sigma_attitude_arcsec[r] = math.sqrt(max(P[IDX_ATT + r, IDX_ATT + r], 0.0)) / ARCSEC
     if full_check:
-        rec.covariance_ok = 1 if _is_positive_definite(P, square(w.L, n)) else 0
+        rec.covariance_ok = 1 if _is_positive_definite(P, L) else 0
     else:
         rec.covariance_ok = 1 if _is_symmetric_with_positive_diagonal(P) else 0
     sky = w.sky
@@ -404,4 +413,4 @@ def write_record(f, w, c, rec, full_check):
 
 
 __all__ = ["truth_and_imu", "ins_and_transition", "propagate_covariance", "star_epoch", "altimeter_and_feedback",
-           "write_record", "square"]
+           "write_record", "square", "matrices"]

@@ -145,6 +145,21 @@ F_PATTERN_MARKOV = _pattern_markov()
 """The entries of the 21-state F: :data:`F_PATTERN`, the Gauss-Markov columns of the velocity
 (accelerometer) and attitude (gyro) rows, and the decay on the Gauss-Markov diagonal."""
 
+
+def _pattern_columns() -> tuple[np.ndarray, np.ndarray]:
+    nnz = F_PATTERN_MARKOV.sum(axis=1).astype(np.int64)
+    cols = np.full((N_STATES_MARKOV, int(nnz.max())), N_STATES_MARKOV, dtype=np.int64)
+    for r in range(N_STATES_MARKOV):
+        c = np.flatnonzero(F_PATTERN_MARKOV[r])
+        cols[r, :c.size] = c
+    return cols, nnz
+
+
+F_COLS, F_NNZ = _pattern_columns()
+"""Row r of F (21 states) may be non-zero in columns F_COLS[r, :F_NNZ[r]], ascending; for 15
+states the columns below 15 of the same lists (:data:`F_PATTERN` is F_PATTERN_MARKOV's top-left
+block). The sums over F's rows skip the rest: an exact zero adds nothing."""
+
 # Steps of the central differences that give the Earth model's slopes for ``earth_terms``.
 # Relative accuracy ~1e-9 (truncation (1e-4)^2 against O(1) curvature; rounding 1e-11).
 _DLAT = 1e-4  # rad
@@ -155,7 +170,8 @@ _DH = 1000.0  # m (normal gravity is linear in h)
 
 
 @njit(cache=True)
-def F_matrix(pos, vel, f_n, C_b_n, F_out, paper_F21=False, earth_terms=False, inv_tau_g=0.0, inv_tau_a=0.0):
+def F_matrix(pos, vel, f_n, C_b_n, F_out, paper_F21=False, earth_terms=False, inv_tau_g=0.0, inv_tau_a=0.0,
+             clear=True):
     """F_out = F (15 x 15, or 21 x 21 with the Gauss-Markov states) of eq. 40 at the INS state:
     F_N of SPEC 2.5 and F_S of eq. 43; for 21 states also C_b^n into the velocity and -C_b^n
     into the attitude rows from the Gauss-Markov parts, and their decay -1/tau (``inv_tau_g``,
@@ -168,6 +184,9 @@ def F_matrix(pos, vel, f_n, C_b_n, F_out, paper_F21=False, earth_terms=False, in
     -2 (w sin lat + vE tan lat/(R_N+h)) (SPEC A15).
     earth_terms: add the Earth-model slopes the paper neglects (module docstring): -dg/dh in
     F(3,9), -dg/dlat in F(3,7), dR_M/dlat and dR_N/dlat in column 7.
+    clear: zero F_out first. ``clear=False`` writes only the entries of the pattern
+    (:data:`F_PATTERN_MARKOV`), for an F_out of the same size that holds zeros elsewhere (an F
+    this function made before: the flight's, every IMU step), and gives the same F.
     """
     lat, h = pos[0], pos[2]
     vE, vN, vU = vel[0], vel[1], vel[2]
@@ -184,9 +203,13 @@ def F_matrix(pos, vel, f_n, C_b_n, F_out, paper_F21=False, earth_terms=False, in
     sec2 = sec * sec
     w = OMEGA_IE
     n = F_out.shape[0]
-    for i in range(n):
-        for j in range(n):
-            F_out[i, j] = 0.0
+    if clear:
+        for i in range(n):
+            for j in range(n):
+                F_out[i, j] = 0.0
+    else:  # the entries only the Earth terms add to (every other entry of the pattern is set below)
+        F_out[3, 6] = 0.0
+        F_out[6, 6] = 0.0
 
     # velocity rows: dv_dot = f^n x Phi - (2 w_ie + w_en) x dv - (2 dw_ie + dw_en) x v + C_b^n nabla
     F_out[0, 0] = (vN * t - vU) / RNh  # F(1,1)
@@ -298,12 +321,15 @@ def discretize(F, T, Phi_out):
 
 @njit(cache=True)
 def add_F_dt(S, F, dt):
-    """S += F dt over the rows F_matrix may fill (0-8, and the Gauss-Markov diagonal): the sum of
-    F over the IMU steps of an update interval, from which :func:`transition_from_sum` makes the
-    interval's transition matrix."""
+    """S += F dt over the entries F_matrix may fill (:data:`F_COLS` of rows 0-8, and the
+    Gauss-Markov diagonal): the sum of F over the IMU steps of an update interval, from which
+    :func:`transition_from_sum` makes the interval's transition matrix."""
     n = S.shape[0]
     for i in range(9):
-        for j in range(n):
+        for c in range(F_NNZ[i]):
+            j = F_COLS[i, c]
+            if j >= n:
+                break
             S[i, j] += F[i, j] * dt
     for i in range(N_STATES, n):
         S[i, i] += F[i, i] * dt
@@ -329,7 +355,10 @@ def transition_from_sum(S, Phi):
         for k in range(9):
             a = 0.5 * S[i, k]
             if a != 0.0:
-                for j in range(n):
+                for c in range(F_NNZ[k]):  # row k of S is zero outside F's pattern
+                    j = F_COLS[k, c]
+                    if j >= n:
+                        break
                     Phi[i, j] += a * S[k, j]
         for k in range(N_STATES, n):
             Phi[i, k] += 0.5 * S[i, k] * S[k, k]
@@ -662,7 +691,7 @@ def update_work(m: int, n: int = N_STATES) -> tuple[np.ndarray, np.ndarray, np.n
 __all__ = [
     "N_STATES", "N_STATES_MARKOV", "IDX_GYRO_GM", "IDX_ACCEL_GM", "F_PATTERN_MARKOV", "InertialErrorModel",
     "bias_process_noise", "unmodelled_process_noise", "FM_SIZE", "IDX_VEL", "IDX_ATT", "IDX_POS", "IDX_GYRO", "IDX_ACCEL", "IDX_LAT", "IDX_LON", "IDX_H",
-    "SL_VEL", "SL_ATT", "SL_POS", "SL_GYRO", "SL_ACCEL", "STATE_NAMES", "F_PATTERN",
+    "SL_VEL", "SL_ATT", "SL_POS", "SL_GYRO", "SL_ACCEL", "STATE_NAMES", "F_PATTERN", "F_COLS", "F_NNZ",
     "F_matrix", "discretize", "add_F_dt", "transition_from_sum", "process_noise", "process_noise_trapezoid",
     "propagate", "cholesky_lower", "joseph_update_scalar", "joseph_update", "scalar_work", "update_work",
 ]
