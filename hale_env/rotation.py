@@ -228,7 +228,7 @@ def euler_from_C_n_b_kernel(C):
     return psi, theta, phi_r
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def C_e_n_kernel(lat, lon, out):
     """out = C_e^n = R1(90 deg - lat) R3(90 deg + lon), as C_e_n."""
     sl, cl = np.sin(lat), np.cos(lat)
@@ -238,7 +238,7 @@ def C_e_n_kernel(lat, lon, out):
     out[2, 0], out[2, 1], out[2, 2] = cl * co, cl * so, sl
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def C_i_e_kernel(A, out):
     """out = C_i^e = R3(A)."""
     c, s = np.cos(A), np.sin(A)
@@ -247,7 +247,7 @@ def C_i_e_kernel(A, out):
     out[2, 0], out[2, 1], out[2, 2] = 0.0, 0.0, 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rotvec_to_dcm_kernel(phi, out):
     """out = exp([phi x]) (Rodrigues): the matrix that maps a frame rotated by the rotation vector
     phi back to the original one, i.e. C_b(k)^b(k-1) for a body rotation phi (active sense)."""
@@ -272,7 +272,7 @@ def rotvec_to_dcm_kernel(phi, out):
     out[2, 2] = 1.0 - c * (x * x + y * y)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dcm_to_rotvec_kernel(C, out):
     """The rotation vector phi with exp([phi x]) = C (inverse of rotvec_to_dcm_kernel), |phi| < pi."""
     tr = C[0, 0] + C[1, 1] + C[2, 2]

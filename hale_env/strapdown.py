@@ -60,12 +60,12 @@ def work_array() -> np.ndarray:
 # --- small linear algebra on tuples -------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve_I_plus_skew(ax, ay, az, bx, by, bz):
     """x with (I + [a x]) x = b, in closed form: x = (b - a x b + (a.b) a) / (1 + |a|^2).
 
@@ -77,7 +77,7 @@ def _solve_I_plus_skew(ax, ay, az, bx, by, bz):
     return (bx - cx + ab * ax) * d, (by - cy + ab * ay) * d, (bz - cz + ab * az) * d
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def matmul3(A, B, out):
     """out = A @ B for 3x3 (out must not alias A or B)."""
     for i in range(3):
@@ -85,7 +85,7 @@ def matmul3(A, B, out):
             out[i, j] = A[i, 0] * B[0, j] + A[i, 1] * B[1, j] + A[i, 2] * B[2, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def matTmul3(A, B, out):
     """out = A.T @ B for 3x3 (out must not alias A or B)."""
     for i in range(3):
@@ -128,7 +128,7 @@ def position_update(pos, vel_old, vel_new, pos_prev, dt, pos_out):
     pos_out[0], pos_out[1], pos_out[2] = lat1, lon1, h1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _midpoint_terms(vel, pos, hist, dt):
     """zeta = (w_ie^n + w_en^n) dt and dv_gcor = (g_n - (2 w_ie^n + w_en^n) x v) dt, all at the
     midpoint of the step, extrapolated linearly from (vel, pos) and the history one step back
@@ -155,7 +155,7 @@ def _midpoint_terms(vel, pos, hist, dt):
 # --- the mechanisation --------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def sins_step(C_b_n, vel, pos, hist, dtheta, dv, dt, f_n_out, work):
     """Advance the INS by one IMU interval, in place: C_b_n, vel, pos and hist are updated.
 
@@ -228,7 +228,7 @@ def sins_step(C_b_n, vel, pos, hist, dtheta, dv, dt, f_n_out, work):
     f_n_out[0], f_n_out[1], f_n_out[2] = fx / dt, fy / dt, fz / dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def increments_from_truth(C_b_n_prev, C_b_n, vel_prev, vel, pos_prev, hist, dt, dtheta_out, dv_out, work):
     """The IMU increments of the step from (C_b_n_prev, vel_prev, pos_prev) to (C_b_n, vel):
     the exact inverse of ``sins_step`` for the history ``hist`` (the truth's own history, one
@@ -293,7 +293,7 @@ def init_history(hist, vel, pos):
         hist[H_DV + i] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def shift_history(hist, dvel, dpos):
     """After a feedback correction vel += dvel, pos += dpos, move the stored previous values by
     the same amounts, so the midpoint extrapolation does not take the correction for motion.

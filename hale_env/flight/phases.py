@@ -58,7 +58,7 @@ def matrices(f, w):
             square(w.L, n))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _transpose(A, out):
     for i in range(3):
         for j in range(3):
@@ -88,7 +88,7 @@ def _is_symmetric_with_positive_diagonal(P):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _quadratic_inverse(P, start, m, e):
     """e^T (P[start:start+m, start:start+m])^-1 e for m = 2 or 3, by the block's adjugate (no
     allocation); NaN when the block is singular (a state the filter is told is known exactly,

@@ -319,7 +319,7 @@ def discretize(F, T, Phi_out):
                     Phi_out[i, j] += a * F[k, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def add_F_dt(S, F, dt):
     """S += F dt over the entries F_matrix may fill (:data:`F_COLS` of rows 0-8, and the
     Gauss-Markov diagonal): the sum of F over the IMU steps of an update interval, from which
@@ -565,7 +565,7 @@ def process_noise_trapezoid(Phi, Qd_rect, Qd_out, work):
 # --- measurement updates (eqs. 44-46) -----------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def joseph_update_scalar(x, P, h, z, r, work):
     """The update by one scalar measurement z = h . x + v, var(v) = r, in place on x and P.
 

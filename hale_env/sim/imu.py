@@ -298,7 +298,7 @@ def draw_imu(cfg: IMUConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.n
     return p, s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _wander(p, k, s, j, rng, out):
     """Add to out[0:3] the integral over the sample of the wandering bias s[j:j+3] (discretisation
     p[k:k+5]) and move it on by one sample; nothing (and no draw) if it is not configured."""
@@ -311,7 +311,7 @@ def _wander(p, k, s, j, rng, out):
             s[j + i] = p[k + D_A] * x + p[k + D_S11] * z1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def imu_measure(p, s, rng, dth, dv, dt, work):
     """The IMU's output for one sample, in place: the true increments ``dth`` (rad) and ``dv``
     (m/s) of the sample, in b, become the measured ones (module docstring); the wandering biases

@@ -155,7 +155,7 @@ def candidate_cache(n_sensors: int = N_SENSORS, capacity: int = MIN_CANDIDATES) 
                           np.zeros((n_sensors, 3)), np.zeros(n_sensors), np.zeros(n_sensors))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _cache_holds(j, b, radius, mag_limit, c_n, c_b, c_r, c_mag):
     """True if sensor j's cached cone holds the cone about b of ``radius`` and ``mag_limit``."""
     if c_n[j] >= 0 and mag_limit <= c_mag[j] and radius <= c_r[j]:
@@ -299,7 +299,7 @@ def observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, 
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def perturb_direction_kernel(v, n1, n2, sigma, out):
     """out = v turned by the small angles sigma*n1 and sigma*n2 about two axes orthogonal to the
     unit vector v (SPEC A17), renormalised."""

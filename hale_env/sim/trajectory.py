@@ -389,7 +389,7 @@ def plan_profile(plan, step_s: float = 1.0) -> dict[str, np.ndarray]:
 # --- numba truth --------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def segment_index(t_start, t):
     """The index i of the segment with t_start[i] <= t < t_start[i + 1], clipped to the table
     (before the start: 0; at or after the end: the last segment, whose command is then held).
@@ -421,7 +421,7 @@ def truth_init(state, lat, lon, h, psi, speed):
         state[S_C_EULER + i] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _toward(x, target, max_step):
     """x moved toward target by at most max_step (>= 0; inf reaches it at once). Within
     SNAP_RAD of the target it lands on it, so that the rounding of a ramp's steps never leaves a
@@ -432,7 +432,7 @@ def _toward(x, target, max_step):
     return x + math.copysign(max_step, d)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def truth_step(state, bank_target, pitch_target, roll_rate, pitch_rate, speed, dt):
     """Advance the truth by dt under the command (targets in rad, ramp rates in rad/s).
 
@@ -462,7 +462,7 @@ def truth_step(state, bank_target, pitch_target, roll_rate, pitch_rate, speed, d
     state[S_T] += dt
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _C_b_n_from_euler(psi, theta, phi_r, out):
     C_n_b_from_euler_kernel(psi, theta, phi_r, out)
     for i in range(3):  # transpose in place: C_b_n = C_n_b^T
@@ -470,7 +470,7 @@ def _C_b_n_from_euler(psi, theta, phi_r, out):
             out[i, j], out[j, i] = out[j, i], out[i, j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _C_b_n_cached(state, k, out):
     """out = C_b_n of the Euler angles at state[k:k+3], from the cache when it holds them (the
     same angles give the same bits), computed and cached otherwise."""
@@ -487,13 +487,13 @@ def _C_b_n_cached(state, k, out):
     state[S_C_EULER], state[S_C_EULER + 1], state[S_C_EULER + 2] = psi, theta, phi_r
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def truth_C_b_n(state, out):
     """out = the true C_b_n (b to n) of the state."""
     _C_b_n_cached(state, S_EULER, out)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def truth_C_b_n_prev(state, out):
     """out = the true C_b_n one step back."""
     _C_b_n_cached(state, S_EULER_PREV, out)
@@ -507,7 +507,7 @@ def truth_work() -> np.ndarray:
     return np.empty((TRUTH_WORK_ROWS, 3))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def truth_imu_step(state, hist, bank_target, pitch_target, roll_rate, pitch_rate, speed, dt,
                    dtheta_out, dv_out, work):
     """truth_step, then the exact IMU increments of that step into dtheta_out, dv_out (and the
