@@ -128,10 +128,10 @@ class StarNavVectorEnv(VectorEnv):
         terminated = out["terminated"].copy()
         truncated = out["truncated"].copy()
         rewards = out["reward"].astype(np.float64)
-        stepped = np.flatnonzero(which)
-        if stepped.size:
+        if which.any():
+            every = bool(which.all())
             for key in INFO_KEYS:
-                infos = self._add_vector_info(infos, key, out[key], which)
+                infos = self._add_vector_info(infos, key, out[key], which, every)
         done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             for i in np.flatnonzero(done):
@@ -165,9 +165,9 @@ class StarNavVectorEnv(VectorEnv):
 
     # --- infos ---------------------------------------------------------------------------------------
 
-    def _add_vector_info(self, infos, key, values, mask):
+    def _add_vector_info(self, infos, key, values, mask, every):
         if key not in infos:
-            infos[key] = np.array(values) if mask.all() else np.where(mask, values, np.zeros_like(values))
+            infos[key] = np.array(values) if every else np.where(mask, values, np.zeros_like(values))
             infos[f"_{key}"] = mask.copy()
         else:
             infos[key] = np.where(mask, values, infos[key])

@@ -257,17 +257,19 @@ class FlightBatch:
                              f"{self.sensors.catalog.mag_limit}")
         rows = self.rows
         sel = run.astype(bool)
-        rows["cmd_active"][sel] = act[sel]
-        rows["cmd_mag"][sel] = mags[sel]
+        every = bool(sel.all())
+        pick = slice(None) if every else sel  # every flight: plain assignments, no boolean indexing
+        rows["cmd_active"][pick] = act if every else act[sel]
+        rows["cmd_mag"][pick] = mags if every else mags[sel]
         if guidance is None:
-            rows["cmd_guide_mode"][sel] = 0
-            rows["cmd_guide"][sel] = 0.0
+            rows["cmd_guide_mode"][pick] = 0
+            rows["cmd_guide"][pick] = 0.0
         else:
             g = np.asarray(guidance, dtype=float)
             if g.shape != (N, G_SIZE):
                 raise ValueError(f"guidance must be ({N}, {G_SIZE}) autopilot vectors, got shape {g.shape}")
-            rows["cmd_guide_mode"][sel] = 1
-            rows["cmd_guide"][sel] = g[sel]
+            rows["cmd_guide_mode"][pick] = 1
+            rows["cmd_guide"][pick] = g if every else g[sel]
         for i in np.flatnonzero(sel):
             t = float(rows[i]["truth"][S_T])
             self._cover(i, t, t + seconds)
