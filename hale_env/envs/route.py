@@ -26,7 +26,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..earth import radii
 from ..sim.trajectory import S_T
@@ -105,21 +105,14 @@ def _interval_row(plan, t_rows, pos_rows, n_rows, rt, start_heading_deg, start_a
                                           heading * DEG)
 
 
-@njit(cache=True, parallel=True)
-def interval_offsets(plans, t_rows, pos_rows, n_rows, which, rt, start_heading_deg, start_altitude_m, v, cross, along):
-    """For the flights ``which``: advance each plan (N, PL_SIZE) through the interval's record
-    times t_rows (N, n) and write the truth's offsets pos_rows (N, n, 3) from it into cross and
-    along (N, n), the first n_rows[i] rows of flight i."""
-    for i in prange(plans.shape[0]):
-        if which[i]:
-            _interval_row(plans[i], t_rows[i], pos_rows[i], n_rows[i], rt, start_heading_deg[i],
-                          start_altitude_m[i], v, cross[i], along[i])
-
-
 @njit(cache=True)
 def interval_offsets_serial(plans, t_rows, pos_rows, n_rows, which, rt, start_heading_deg, start_altitude_m, v, cross,
                             along):
-    """:func:`interval_offsets` without threads (a batch of one)."""
+    """For the flights ``which`` selects: advance each plan (N, PL_SIZE) through the interval's
+    record times t_rows (N, n) and write the truth's offsets pos_rows (N, n, 3) from it into
+    cross and along (N, n), the first n_rows[i] rows of flight i, one flight after the other
+    (the environments do this per flight inside their interval's end, hale_env.envs.outcome,
+    with the same :func:`_interval_row`)."""
     for i in range(plans.shape[0]):
         if which[i]:
             _interval_row(plans[i], t_rows[i], pos_rows[i], n_rows[i], rt, start_heading_deg[i],
@@ -152,4 +145,4 @@ def capture_heading_offset_deg(cross_m: float, speed_mps: float, limit_deg: floa
 
 
 __all__ = ["PLAN_STEP_S", "TRACK_CAPTURE_S", "PL_LAT", "PL_LON", "PL_T", "PL_SIZE", "leg_end", "plan_advance",
-           "track_offset", "interval_offsets", "interval_offsets_serial", "estimated_offsets_rows", "plan_start", "capture_heading_offset_deg"]
+           "track_offset", "interval_offsets_serial", "estimated_offsets_rows", "plan_start", "capture_heading_offset_deg"]
