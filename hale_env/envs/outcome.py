@@ -171,7 +171,7 @@ def reward_row(rec, q, scratch, res):
     arcsec + cost_weight * cost + route_weight * cost_route + power_weight * cost_power) over the
     interval; also its RMS attitude error and mean horizontal error (``scratch``: n floats)."""
     n = rec.shape[0]
-    for k in range(n):  # (element by element: numba's cache mishandles a record array's field views)
+    for k in range(n):
         scratch[k] = rec[k].horizontal_error_m
     mean_err = pairwise_sum(scratch, 0, n) / n
     for k in range(n):
