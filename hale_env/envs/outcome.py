@@ -171,9 +171,7 @@ def reward_row(rec, q, scratch, res):
     arcsec + cost_weight * cost + route_weight * cost_route + power_weight * cost_power) over the
     interval; also its RMS attitude error and mean horizontal error (``scratch``: n floats)."""
     n = rec.shape[0]
-    for k in range(n):
-        scratch[k] = rec[k].horizontal_error_m
-    mean_err = pairwise_sum(scratch, 0, n) / n
+    mean_err = pairwise_sum(rec.horizontal_error_m, 0, n) / n
     for k in range(n):
         att = rec[k].attitude_error_arcsec
         scratch[k] = (att[0] * att[0] + att[1] * att[1]) + att[2] * att[2]
@@ -209,14 +207,10 @@ def interval_end_row(f, rec, plan, rt, start_heading_deg, start_altitude_m, q, t
     the plan advances through it and the truth's offsets go to ``cross``, ``along``; then the
     costs, the reward and the ends into ``res`` (O_SIZE), with the last row's errors."""
     n = rec.shape[0]
-    t_rows, pos_rows = np.empty(n), np.empty((n, 3))
-    for k in range(n):
-        t_rows[k] = rec[k].t
-        for r in range(3):
-            pos_rows[k, r] = rec[k].truth_position[r]
-    _interval_row(plan, t_rows, pos_rows, n, rt, start_heading_deg, start_altitude_m, q[Q_SPEED], cross, along)
+    _interval_row(plan, rec.t, rec.truth_position, n, rt, start_heading_deg, start_altitude_m, q[Q_SPEED], cross,
+                  along)
     costs_row(rec, cross, along, q, terms, res)
-    reward_row(rec, q, t_rows, res)
+    reward_row(rec, q, np.empty(n), res)
     terminated_row(f, rec, q, res)
     res[O_LAST_ERR] = rec[n - 1].horizontal_error_m
     res[O_LAST_ALT_ERR] = rec[n - 1].altitude_error_m

@@ -140,5 +140,4 @@ class FlightConsts(NamedTuple):
         return int(self.k[0]["update_every"])
 
 
-
 __all__ = ["FLIGHT_DTYPE", "WORK_DTYPE", "work_dtype", "FlightConsts", "CONSTS_DTYPE", "N_X_MAX", "EPH_WINDOW", "MAX_STARS", "MAX_CANDIDATES"]
