@@ -770,3 +770,26 @@ def test_cholesky_lower_is_numpys_factor_and_refuses_what_is_not_positive_defini
     assert not kf.cholesky_lower(V @ np.diag(w) @ V.T, np.zeros((m, m)))
     A[0, 0] = np.nan
     assert not kf.cholesky_lower(A, np.zeros((m, m)))
+
+
+@pytest.mark.parametrize("m", [1, 4, 5, 9, 15, 21])
+def test_cholesky_lower_is_the_textbook_recurrence_bit_for_bit(m):
+    """Four rows at a time or one: each entry is A_ij minus its products in ascending k, divided
+    by the pivot, as the one-row recurrence computes it (here in plain Python floats)."""
+    rng = np.random.default_rng(m)
+    B = rng.normal(size=(m, m))
+    A = B @ B.T + 0.1 * np.eye(m)
+    ref = [[0.0] * m for _ in range(m)]
+    for j in range(m):
+        d = float(A[j, j])
+        for k in range(j):
+            d -= ref[j][k] * ref[j][k]
+        ref[j][j] = math.sqrt(d)
+        for i in range(j + 1, m):
+            a = float(A[i, j])
+            for k in range(j):
+                a -= ref[i][k] * ref[j][k]
+            ref[i][j] = a / ref[j][j]
+    L = np.full((m, m), np.nan)
+    assert kf.cholesky_lower(A, L)
+    assert np.array_equal(L, np.array(ref))

@@ -205,3 +205,56 @@ def test_a_malformed_yaml_file_is_rejected_by_name(tmp_path):
     bad.write_text("- a list\n")
     with pytest.raises(ConfigError, match="mapping"):
         StarSensorConfig.from_yaml(bad)
+
+
+def test_interleaved_newton_is_the_scalar_solver_bit_for_bit():
+    """apparent_offsets (four stars' iterations at once) gives apparent_offset's every bit, for
+    any count (the remainder after groups of four), at zero and up to the tan law's limit."""
+    from hale_env.atmosphere import refraction_coefficients
+    from hale_env.sim.star_sensor import apparent_offset, apparent_offsets
+
+    rng = np.random.default_rng(3)
+    for h in (0.0, 8000.0, 20000.0):
+        A, B = refraction_coefficients(h, 1.009)
+        for n in (0, 1, 3, 4, 7, 33):
+            t_r = np.tan(rng.uniform(0.0, 89.0, n) * DEG)
+            if n:
+                t_r[0] = 0.0
+            out = np.full(n + 2, np.nan)
+            apparent_offsets(t_r, n, A, B, out)
+            expect = np.array([apparent_offset(t, A, B) for t in t_r])
+            assert np.array_equal(out[:n], expect), f"h = {h}, n = {n}"
+            assert np.all(np.isnan(out[n:])), "wrote past n"
+
+
+@pytest.mark.parametrize("chunk", [1, 3, 64])
+def test_refracting_in_chunks_leaves_the_stars_alone(sensors, chunk):
+    """observe_cached refracts a sensor's stars in chunks of its scratch buffer's length; the
+    stars, their order and their apparent directions do not depend on it."""
+    from hale_env.sim.star_sensor import (candidate_cache, field_cones, observe_cached, observe_kernel,
+                                          refresh_candidates)
+
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        lat, lon, psi = np.arcsin(rng.uniform(-1, 1)), rng.uniform(0, 2 * np.pi), rng.uniform(0, 2 * np.pi)
+        C_i_b, zeta_i = level_state(lat, lon, psi, A=rng.uniform(0, 2 * np.pi), theta=0.05, phi_r=-0.08)
+        C_i_s = np.ascontiguousarray(sensors.C_b_s @ C_i_b)
+        A, B = sensors.refraction_coefficients(H)
+        act = np.ones(3, dtype=np.bool_)
+        cap = sensors.star_capacity
+        ref = (np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty((cap, 3)))
+        n_ref = observe_kernel(sensors.index, C_i_s, sensors.tan_half_fov, sensors.mag_limit, act, zeta_i, A, B,
+                               candidate_cache(3, sensors.candidate_capacity), *ref)
+        cache = candidate_cache(3, sensors.candidate_capacity)
+        cones = np.empty((3, 2))
+        if not field_cones(C_i_s, sensors.tan_half_fov, sensors.mag_limit, act, zeta_i, A, B, cache.n, cache.b,
+                           cache.r, cache.mag, cones):
+            refresh_candidates(sensors.index, C_i_s, sensors.mag_limit, act, cones, cache.idx, cache.n, cache.b,
+                               cache.r, cache.mag)
+        got = (np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty((cap, 3)))
+        n = observe_cached(sensors.index.u, sensors.index.mag, C_i_s, sensors.tan_half_fov, sensors.mag_limit, act,
+                           zeta_i, A, B, cones, cache.idx, cache.n, np.empty(chunk, np.int64),
+                           np.empty((7, chunk)), *got)
+        assert n == n_ref and n > 5
+        for a, b in zip(got, ref):
+            assert np.array_equal(a[:n], b[:n])

@@ -35,7 +35,7 @@ from ..rotation import C_e_n_kernel, C_i_e_kernel, euler_from_C_n_b_kernel, rotv
 from ..sim.autopilot import G_PITCH_RATE, G_ROLL_RATE, autopilot
 from ..sim.imu import imu_measure
 from ..sim.sensor_sky import SK_EXCLUDED, SK_IN_MOON, SK_IN_SUN, SK_LOW, SK_MAG, sensor_sky_kernel
-from ..sim.star_sensor import CandidateCache, observe_kernel, perturb_direction_kernel
+from ..sim.star_sensor import field_cones, observe_cached, perturb_direction_kernel, refresh_candidates
 from ..sim.trajectory import S_POS, S_T, S_VEL, segment_index, truth_C_b_n, truth_imu_step
 from ..sky.ephemeris import aircraft_position_i, moon_direction_from, sun_moon_at
 from ..strapdown import matmul3, shift_history, sins_step
@@ -260,12 +260,17 @@ def star_epoch(f, w, c, index, rng_star, P):
         u_a, u_r, v_meas, v_corr, v_true = w.u_a, w.u_r, w.v_meas, w.v_corr, w.v_true
         star_idx, sensor_id = w.star_idx, w.sensor_id
         A_t, B_t = refraction_coefficients_kernel(truth[S_POS + 2], c.true_alpha_A, c.true_model)
-        cache = CandidateCache(w.cache_idx, w.cache_n, w.cache_b, w.cache_r, w.cache_mag)
-        n_star = observe_kernel(index, C_i_s, c.tan_half_fov, mags, effective, zeta_i, A_t, B_t,
-                                cache, star_idx, sensor_id, u_a)
+        # the index goes to a call only when a cached cone must be refilled (passing it costs a
+        # reference count per array)
+        if not field_cones(C_i_s, c.tan_half_fov, mags, effective, zeta_i, A_t, B_t, w.cache_n, w.cache_b,
+                           w.cache_r, w.cache_mag, w.cones):
+            refresh_candidates(index, C_i_s, mags, effective, w.cones, w.cache_idx, w.cache_n, w.cache_b,
+                               w.cache_r, w.cache_mag)
+        u_cat = index.u
+        n_star = observe_cached(u_cat, index.mag, C_i_s, c.tan_half_fov, mags, effective, zeta_i, A_t, B_t,
+                                w.cones, w.cache_idx, w.cache_n, w.obs_i, w.obs_f, star_idx, sensor_id, u_a)
         if n_star > star_idx.shape[0]:  # cannot happen: the buffer is sized from a bound on the fields
             raise ValueError("more stars seen than the star buffer sized from the sensors' configuration holds")
-        u_cat = index.u
         for l in range(n_star):
             for r in range(3):
                 u_r[l, r] = u_cat[star_idx[l], r]

@@ -31,6 +31,7 @@ from ..nav.navigator import STAR_SCRATCH
 from ..sim.autopilot import G_SIZE
 from ..sim.imu import P_SIZE as IMU_P_SIZE, S_SIZE as IMU_S_SIZE
 from ..sim.sensor_sky import SK_SIZE
+from ..sim.star_sensor import OBSERVE_CHUNK
 from ..sim.trajectory import TRUTH_SIZE, TRUTH_WORK_ROWS
 from ..sky.background import params as _background_params
 from ..sky.catalog import StarIndex
@@ -87,7 +88,8 @@ def work_dtype(max_stars: int = MAX_STARS, max_candidates: int = MAX_CANDIDATES)
         # the stars of the epoch, and each sensor's cached catalogue cone (sim.star_sensor.CandidateCache:
         # any state of it gives the same stars, so it is scratch)
         ("cache_idx", i8, (3, max_candidates)), ("cache_n", i8, (3,)), ("cache_b", f8, (3, 3)), ("cache_r", f8, (3,)),
-        ("cache_mag", f8, (3,)),
+        ("cache_mag", f8, (3,)), ("cones", f8, (3, 2)),
+        ("obs_i", i8, (OBSERVE_CHUNK,)), ("obs_f", f8, (7, OBSERVE_CHUNK)),
         ("star_idx", i8, (max_stars,)), ("sensor_id", i8, (max_stars,)),
         ("u_a", f8, (max_stars, 3)), ("u_r", f8, (max_stars, 3)), ("v_meas", f8, (max_stars, 3)),
         ("v_corr", f8, (max_stars, 3)), ("v_true", f8, (3,)), ("M", f8, (3, 3)), ("Y", f8, (3,)),

@@ -192,6 +192,18 @@ def _candidates(index, j, b, radius, mag_limit, c_idx, c_n, c_b, c_r, c_mag):
     return count
 
 
+@njit(cache=True, inline="always")
+def _newton_step(delta, t_r, A, B):
+    """One step of :func:`apparent_offset`'s Newton iteration: (new delta, |step| <= 1e-18)."""
+    d2 = delta * delta
+    td = delta * (1.0 + d2 / 3.0)
+    t_a = (t_r - td) / (1.0 + t_r * td)
+    g = delta - t_a * (A + B * t_a * t_a)
+    dg = 1.0 + (A + 3.0 * B * t_a * t_a) * (1.0 + t_a * t_a)
+    step = g / dg
+    return delta - step, abs(step) <= 1e-18
+
+
 @njit(cache=True)
 def apparent_offset(t_r, A, B):
     """delta = z_r - z_a, the refraction of a star at real zenith distance z_r (t_r = tan z_r):
@@ -201,14 +213,8 @@ def apparent_offset(t_r, A, B):
     trigonometric call. Converges in 2-4 steps to 1e-18 rad."""
     delta = t_r * (A + B * t_r * t_r)
     for _ in range(30):
-        d2 = delta * delta
-        td = delta * (1.0 + d2 / 3.0)
-        t_a = (t_r - td) / (1.0 + t_r * td)
-        g = delta - t_a * (A + B * t_a * t_a)
-        dg = 1.0 + (A + 3.0 * B * t_a * t_a) * (1.0 + t_a * t_a)
-        step = g / dg
-        delta -= step
-        if abs(step) <= 1e-18:
+        delta, done = _newton_step(delta, t_r, A, B)
+        if done:
             break
     return delta
 
@@ -217,39 +223,139 @@ COS_MAX_REAL_ZENITH = math.cos(MAX_REAL_ZENITH)
 
 
 @njit(cache=True)
-def observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, cache,
+def apparent_offsets(t_r, n, A, B, out):
+    """out[k] = :func:`apparent_offset` (t_r[k], A, B) for k < n, exactly (each star's arithmetic
+    is the same), with the Newton iterations of four stars interleaved: their chains of
+    divisions are independent, so the processor overlaps them."""
+    k = 0
+    while k + 4 <= n:
+        t0, t1, t2, t3 = t_r[k], t_r[k + 1], t_r[k + 2], t_r[k + 3]
+        d0 = t0 * (A + B * t0 * t0)
+        d1 = t1 * (A + B * t1 * t1)
+        d2 = t2 * (A + B * t2 * t2)
+        d3 = t3 * (A + B * t3 * t3)
+        a0 = a1 = a2 = a3 = False
+        for _ in range(30):
+            if not a0:
+                d0, a0 = _newton_step(d0, t0, A, B)
+            if not a1:
+                d1, a1 = _newton_step(d1, t1, A, B)
+            if not a2:
+                d2, a2 = _newton_step(d2, t2, A, B)
+            if not a3:
+                d3, a3 = _newton_step(d3, t3, A, B)
+            if a0 and a1 and a2 and a3:
+                break
+        out[k], out[k + 1], out[k + 2], out[k + 3] = d0, d1, d2, d3
+        k += 4
+    while k < n:
+        out[k] = apparent_offset(t_r[k], A, B)
+        k += 1
+
+
+@njit(cache=True, inline="always")
+def field_cones(C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, c_n, c_b, c_r, c_mag, cones):
+    """The catalogue cone each active sensor must search (SPEC 7 step 1): about its boresight,
+    the field's half-diagonal plus the largest refraction shift over it; cones[j] = (radius,
+    margin). Returns True when every active sensor's cached cone (:class:`CandidateCache`) holds
+    its cone, else :func:`refresh_candidates` must refill the others before
+    :func:`observe_cached`."""
+    z0, z1, z2 = zeta_i[0], zeta_i[1], zeta_i[2]
+    holds = True
+    for j in range(C_i_s.shape[0]):
+        if not active[j]:
+            continue
+        bx, by, bz = C_i_s[j, 2, 0], C_i_s[j, 2, 1], C_i_s[j, 2, 2]
+        half_diag = math.atan(math.sqrt(2.0) * tan_half_fov[j])
+        z_bore = math.acos(min(1.0, max(-1.0, bx * z0 + by * z1 + bz * z2)))
+        z_edge = min(z_bore + half_diag, MAX_REAL_ZENITH)
+        margin = abs(A * math.tan(z_edge)) + abs(B * math.tan(z_edge) ** 3) + 1e-6
+        radius = half_diag + margin
+        cones[j, 0] = radius
+        cones[j, 1] = margin
+        if not _cache_holds(j, C_i_s[j, 2], radius, mag_limit[j], c_n, c_b, c_r, c_mag):
+            holds = False
+    return holds
+
+
+@njit(cache=True)
+def refresh_candidates(index, C_i_s, mag_limit, active, cones, c_idx, c_n, c_b, c_r, c_mag):
+    """Refill the cached cone of every active sensor that does not hold cones[j] (the only
+    step that reads the catalogue's index: a call that takes the index costs a reference count
+    per array of it, so the epochs whose caches hold skip it)."""
+    for j in range(C_i_s.shape[0]):
+        if active[j]:
+            _candidates(index, j, C_i_s[j, 2], cones[j, 0], mag_limit[j], c_idx, c_n, c_b, c_r, c_mag)
+
+
+# stars of one sensor that pass the cheap tests are refracted in chunks of this many (the Newton
+# iterations of a chunk overlap, apparent_offsets); the chunk buffer is the caller's scratch
+OBSERVE_CHUNK = 64
+
+
+@njit(cache=True, inline="always")
+def _refract_chunk(u_all, buf_i, buf_f, nb, j, A, B, t_fov, xz, yz, zz, z0, z1, z2, n, cap,
                    out_star, out_sensor, out_u_a):
+    """The chunk's stars (index rows buf_i, and per star buf_f rows 0-4: x_r, y_r, z_r, cos and
+    sin of the real zenith distance) refracted and tested against the square field, written
+    from row n on; returns the new n."""
+    t_r, delta = buf_f[5], buf_f[6]
+    for c in range(nb):
+        t_r[c] = buf_f[4, c] / buf_f[3, c] if buf_f[4, c] > 0.0 else 0.0
+    apparent_offsets(t_r, nb, A, B, delta)
+    for c in range(nb):
+        xr, yr, zr, cz, sz = buf_f[0, c], buf_f[1, c], buf_f[2, c], buf_f[3, c], buf_f[4, c]
+        if sz > 0.0:
+            dl = delta[c]
+            d2 = dl * dl
+            cd = 1.0 - d2 / 2.0 + d2 * d2 / 24.0
+            sd = dl * (1.0 - d2 / 6.0 + d2 * d2 / 120.0)
+            alpha = (sz * cd - cz * sd) / sz  # sin z_a / sin z_r
+            beta = (cz * cd + sz * sd) - cz * alpha  # cos z_a - cos z_r alpha
+        else:
+            alpha, beta = 1.0, 0.0
+        x = alpha * xr + beta * xz
+        y = alpha * yr + beta * yz
+        z = alpha * zr + beta * zz
+        if z <= 0.0 or abs(x) > t_fov * z or abs(y) > t_fov * z:
+            continue
+        if n < cap:
+            s = buf_i[c]
+            out_star[n] = s
+            out_sensor[n] = j
+            out_u_a[n, 0] = alpha * u_all[s, 0] + beta * z0
+            out_u_a[n, 1] = alpha * u_all[s, 1] + beta * z1
+            out_u_a[n, 2] = alpha * u_all[s, 2] + beta * z2
+        n += 1
+    return n
+
+
+@njit(cache=True)
+def observe_cached(u_all, mag_all, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, cones, c_idx, c_n,
+                   buf_i, buf_f, out_star, out_sensor, out_u_a):
     """Stars seen by each active sensor (SPEC 7 step 1), sensor by sensor in ascending catalogue
-    order. Writes index rows, sensor ids and the apparent directions in i; returns the number of
-    stars (it may exceed the buffers' length, in which case only the first len(out_star) are
-    written). ``cache`` is a :class:`CandidateCache` (:func:`candidate_cache`), kept between
-    calls.
+    order, from the cached cones (:func:`field_cones`, :func:`refresh_candidates` first; u_all,
+    mag_all: the index's ``u`` and ``mag``; buf_i (OBSERVE_CHUNK,) int64 and buf_f (7,
+    OBSERVE_CHUNK) scratch). Writes index rows, sensor ids and the apparent directions in i;
+    returns the number of stars (it may exceed the buffers' length, in which case only the
+    first len(out_star) are written).
 
     A star at real zenith distance z_r appears at z_a = z_r - delta (:func:`apparent_offset`),
     in the plane of the star and the zenith: u_a = cos z_a zeta + sin z_a (u - cos z_r zeta) /
     sin z_r = alpha u + beta zeta, so its field coordinates are those of u and zeta combined."""
     n = 0
     cap = out_star.shape[0]
+    chunk = buf_i.shape[0]
     z0, z1, z2 = zeta_i[0], zeta_i[1], zeta_i[2]
-    c_idx, c_n, c_b, c_r, c_mag = cache
-    u_all, mag_all = index.u, index.mag
     for j in range(C_i_s.shape[0]):
         if not active[j]:
             continue
         bx, by, bz = C_i_s[j, 2, 0], C_i_s[j, 2, 1], C_i_s[j, 2, 2]
-        # cone about the boresight: the field's half-diagonal plus the largest refraction shift
         t_fov = tan_half_fov[j]
-        half_diag = math.atan(math.sqrt(2.0) * t_fov)
-        z_bore = math.acos(min(1.0, max(-1.0, bx * z0 + by * z1 + bz * z2)))
-        z_edge = min(z_bore + half_diag, MAX_REAL_ZENITH)
-        margin = abs(A * math.tan(z_edge)) + abs(B * math.tan(z_edge) ** 3) + 1e-6
-        radius = half_diag + margin
+        radius, margin = cones[j, 0], cones[j, 1]
         cos_radius = math.cos(radius)
         limit = mag_limit[j]
-        if _cache_holds(j, C_i_s[j, 2], radius, limit, c_n, c_b, c_r, c_mag):
-            m = c_n[j]
-        else:
-            m = _candidates(index, j, C_i_s[j, 2], radius, limit, c_idx, c_n, c_b, c_r, c_mag)
+        m = c_n[j]
         # the zenith's field coordinates
         xz = C_i_s[j, 0, 0] * z0 + C_i_s[j, 0, 1] * z1 + C_i_s[j, 0, 2] * z2
         yz = C_i_s[j, 1, 0] * z0 + C_i_s[j, 1, 1] * z1 + C_i_s[j, 1, 2] * z2
@@ -258,6 +364,7 @@ def observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, 
         # cannot be seen: |u_a - u_r| <= rho, so x_a <= t z_a needs x_r - t z_r <= rho (1 + t);
         # twice the cone's margin bounds rho over the cone
         slack = 2.0 * margin * (1.0 + t_fov)
+        nb = 0
         for c in range(m):
             s = c_idx[j, c]
             if mag_all[s] > limit:
@@ -274,29 +381,37 @@ def observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, 
             if cz <= COS_MAX_REAL_ZENITH:
                 continue
             w0, w1, w2 = u0 - cz * z0, u1 - cz * z1, u2 - cz * z2
-            sz = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-            if sz > 0.0:
-                delta = apparent_offset(sz / cz, A, B)
-                d2 = delta * delta
-                cd = 1.0 - d2 / 2.0 + d2 * d2 / 24.0
-                sd = delta * (1.0 - d2 / 6.0 + d2 * d2 / 120.0)
-                alpha = (sz * cd - cz * sd) / sz  # sin z_a / sin z_r
-                beta = (cz * cd + sz * sd) - cz * alpha  # cos z_a - cos z_r alpha
-            else:
-                alpha, beta = 1.0, 0.0
-            x = alpha * xr + beta * xz
-            y = alpha * yr + beta * yz
-            z = alpha * zr + beta * zz
-            if z <= 0.0 or abs(x) > t_fov * z or abs(y) > t_fov * z:
-                continue
-            if n < cap:
-                out_star[n] = s
-                out_sensor[n] = j
-                out_u_a[n, 0] = alpha * u0 + beta * z0
-                out_u_a[n, 1] = alpha * u1 + beta * z1
-                out_u_a[n, 2] = alpha * u2 + beta * z2
-            n += 1
+            buf_i[nb] = s
+            buf_f[0, nb] = xr
+            buf_f[1, nb] = yr
+            buf_f[2, nb] = zr
+            buf_f[3, nb] = cz
+            buf_f[4, nb] = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+            nb += 1
+            if nb == chunk:
+                n = _refract_chunk(u_all, buf_i, buf_f, nb, j, A, B, t_fov, xz, yz, zz, z0, z1, z2, n, cap,
+                                   out_star, out_sensor, out_u_a)
+                nb = 0
+        if nb > 0:
+            n = _refract_chunk(u_all, buf_i, buf_f, nb, j, A, B, t_fov, xz, yz, zz, z0, z1, z2, n, cap,
+                               out_star, out_sensor, out_u_a)
     return n
+
+
+@njit(cache=True)
+def observe_kernel(index, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, cache,
+                   out_star, out_sensor, out_u_a):
+    """Stars seen by each active sensor: :func:`field_cones`, :func:`refresh_candidates` where a
+    cached cone does not hold, :func:`observe_cached` (the flight calls the three itself, with
+    its work row's cache). ``cache`` is a :class:`CandidateCache` (:func:`candidate_cache`), kept
+    between calls; returns the number of stars as :func:`observe_cached` does."""
+    c_idx, c_n, c_b, c_r, c_mag = cache
+    cones = np.empty((C_i_s.shape[0], 2))
+    if not field_cones(C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, c_n, c_b, c_r, c_mag, cones):
+        refresh_candidates(index, C_i_s, mag_limit, active, cones, c_idx, c_n, c_b, c_r, c_mag)
+    return observe_cached(index.u, index.mag, C_i_s, tan_half_fov, mag_limit, active, zeta_i, A, B, cones,
+                          c_idx, c_n, np.empty(OBSERVE_CHUNK, dtype=np.int64), np.empty((7, OBSERVE_CHUNK)),
+                          out_star, out_sensor, out_u_a)
 
 
 @njit(cache=True, inline="always")
@@ -495,7 +610,8 @@ class StarSensors:
 
 
 __all__ = [
-    "RefractionConfig", "StarSensorConfig", "StarObservation", "StarSensors", "observe_kernel", "CandidateCache",
-    "candidate_cache", "apparent_offset",
+    "RefractionConfig", "StarSensorConfig", "StarObservation", "StarSensors", "observe_kernel", "field_cones",
+    "refresh_candidates", "observe_cached", "CandidateCache", "candidate_cache", "apparent_offset", "apparent_offsets",
+    "OBSERVE_CHUNK",
     "add_direction_noise", "perturb_direction_kernel", "SENSOR_NAMES", "N_SENSORS",
 ]
