@@ -14,6 +14,12 @@ With a horizon that reaches the episode's end, its return is at least the contin
 on every seed (the continuation's first action is always among those tried, and each new plan
 is at least as good as the one before); ``tests/test_lookahead.py`` checks that and that a
 decision leaves the environment's continuation bit-identical.
+
+``corridor=True`` (``lookahead:horizon=5,corridor=1``) tries only the manoeuvres that the
+heuristics may fly, those predicted to keep the aircraft inside the route's corridor through
+the next interval (:func:`agents.policies.corridor_allowed`, by the aircraft's own estimate; the
+greedy continuation keeps to it as well): the bound at the heuristics' own route discipline,
+against which a learned agent held to "no higher cost" is measured.
 """
 
 from __future__ import annotations
@@ -23,18 +29,22 @@ import itertools
 import numpy as np
 from gymnasium import spaces
 
-from .policies import GreedySkyPolicy
+from .policies import GreedySkyPolicy, corridor_allowed
 
 
 class LookaheadPolicy:
-    """``predict`` like every hale-env policy; ``horizon`` decisions per rollout (default 10)."""
+    """``predict`` like every hale-env policy; ``horizon`` decisions per rollout (default 10);
+    ``corridor``: only the manoeuvres predicted to stay inside the route's corridor."""
 
-    def __init__(self, env, horizon: int = 10):
+    def __init__(self, env, horizon: int = 10, corridor: bool = False):
         if not (isinstance(horizon, int) and horizon >= 1):
             raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
+        if not isinstance(corridor, (bool, np.bool_)):
+            raise ValueError(f"corridor must be a bool, got {corridor!r}")
         self.env = env
         self.unwrapped = env.unwrapped
         self.horizon = horizon
+        self.corridor = bool(corridor)
         self.continuation = GreedySkyPolicy(env)
         space = env.action_space
         if isinstance(space, spaces.Discrete):
@@ -43,6 +53,20 @@ class LookaheadPolicy:
             self._candidates = list(itertools.product(*(range(int(n)) for n in space.nvec)))
         self._discrete = isinstance(space, spaces.Discrete)
         self._nvec = None if self._discrete else [int(n) for n in space.nvec]
+
+    def _corridor_mask(self, mask: np.ndarray) -> np.ndarray:
+        """``mask`` without the manoeuvres :func:`corridor_allowed` rules out now (the manoeuvre
+        part of the family's mask: all of it for the manoeuvre family, the second part for the
+        joint one; the sensor family has none)."""
+        family = self.unwrapped.action_family
+        if family == "manoeuvre":
+            return corridor_allowed(self.env, mask)
+        if family == "joint":
+            n_sets = self._nvec[0]
+            out = mask.copy()
+            out[n_sets:] = corridor_allowed(self.env, mask[n_sets:])
+            return out
+        return mask
 
     def _allowed(self, cand, mask) -> bool:
         if self._discrete:
@@ -72,6 +96,8 @@ class LookaheadPolicy:
                 action_masks=None):
         u = self.unwrapped
         mask = np.asarray(u.action_masks() if action_masks is None else action_masks, dtype=bool).reshape(-1)
+        if self.corridor:
+            mask = self._corridor_mask(mask)
         saved = u.get_state()
         best, best_value = None, -np.inf
         for cand in self._candidates:

@@ -380,13 +380,23 @@ HAND_WRITTEN: dict[str, tuple[type, dict[str, tuple[str, type]]]] = {
 }
 
 
-def _lookahead(env, horizon: int = 10):
+def _lookahead(env, horizon: int = 10, corridor: bool = False):
     from .lookahead import LookaheadPolicy  # a bound, not a policy: see agents/lookahead.py
 
-    return LookaheadPolicy(env, horizon=horizon)
+    return LookaheadPolicy(env, horizon=horizon, corridor=corridor)
 
 
-HAND_WRITTEN["lookahead"] = (_lookahead, {"horizon": ("horizon", int)})
+def flag(text: str) -> bool:
+    """A policy option's boolean: 1 / true / yes or 0 / false / no (any case)."""
+    t = text.strip().lower()
+    if t in ("1", "true", "yes"):
+        return True
+    if t in ("0", "false", "no"):
+        return False
+    raise ValueError(f"{text!r} is not 0/1, true/false or yes/no")
+
+
+HAND_WRITTEN["lookahead"] = (_lookahead, {"horizon": ("horizon", int), "corridor": ("corridor", flag)})
 
 
 def _info_greedy(env):
@@ -420,6 +430,25 @@ def _parse_value(name: str, key: str, text: str, kind: type):
         raise ValueError(f"policy {name!r}: {key}={text!r} is not a valid {kind.__name__}") from None
 
 
+def split_policy_list(text: str) -> list[str]:
+    """The specs of a comma-separated list (the CLI's ``--policies``): a piece ``key=value``
+    whose key is an option of the hand-written policy before it continues that policy's options
+    (``fixed,lookahead:horizon=5,corridor=1,greedy`` is three policies), every other piece is a
+    spec of its own."""
+    specs: list[str] = []
+    for piece in (p.strip() for p in text.split(",")):
+        if not piece:
+            continue
+        key, eq, _ = piece.partition("=")
+        if eq and specs and ":" in specs[-1].partition("=")[0]:
+            name = specs[-1].partition(":")[0]
+            if name in HAND_WRITTEN and key in HAND_WRITTEN[name][1]:
+                specs[-1] += "," + piece
+                continue
+        specs.append(piece)
+    return specs
+
+
 def make_policy(spec: str, env):
     """A policy for ``env`` from a spec: ``NAME`` or ``NAME:key=value[,key=value...]`` for the
     hand-written ones (``fixed:period=20``, ``random:seed=3``, ``greedy:margin=0.3``), ``NAME=ARG``
@@ -449,4 +478,4 @@ def make_policy(spec: str, env):
 
 
 __all__ = ["Policy", "FixedSchedulePolicy", "RandomPolicy", "GreedySkyPolicy", "make_policy", "register_loader",
-           "known_policies", "prefer_hold", "corridor_allowed", "turned_about_vertical", "MANOEUVRE_MARGIN", "HAND_WRITTEN", "LOADERS"]
+           "known_policies", "split_policy_list", "prefer_hold", "corridor_allowed", "turned_about_vertical", "MANOEUVRE_MARGIN", "HAND_WRITTEN", "LOADERS"]

@@ -198,7 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--env", required=True, type=_env_id, metavar="ID", help="environment id")
     ev.add_argument("--scenario", required=True, type=_scenario, metavar="NAME", help="scenario name or YAML path")
     ev.add_argument("--policies", required=True, metavar="LIST",
-                    help="comma-separated: fixed, greedy, random (with :key=value options, e.g. random:seed=1), "
+                    help="comma-separated: fixed, greedy, random (with :key=value options, e.g. random:seed=1, "
+                         "lookahead:horizon=5,corridor=1), "
                          "NAME=PATH for a saved Stable-Baselines3 model (ppo=agents/models/ppo.zip), rllib=PATH "
                          "for an RLlib checkpoint (its run folder OUT/RUN; needs the [rllib] extra)")
     ev.add_argument("--episodes", type=_positive_int, default=30, metavar="N", help="episodes per policy (default 30)")
@@ -232,7 +233,9 @@ def _evaluate(args: argparse.Namespace) -> int:
     overrides = {}
     for item in args.override or []:
         overrides.update(item if isinstance(item, dict) else dict([item]))
-    policies = [p.strip() for p in args.policies.split(",") if p.strip()]
+    from agents.policies import split_policy_list
+
+    policies = split_policy_list(args.policies)
     try:
         evaluate(args.env, args.scenario, policies, episodes=args.episodes, seed=args.seed, overrides=overrides,
                  progress=not args.no_progress, out_dir=args.out, json_path=args.json_path, csv_path=args.csv_path,

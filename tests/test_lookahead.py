@@ -39,3 +39,26 @@ def test_a_bad_horizon_is_refused():
     env = gymnasium.make("hale_env/StarNav-v0", scenario="paper-night", **SHORT)
     with pytest.raises(ValueError, match="horizon"):
         LookaheadPolicy(env, horizon=0)
+
+
+def test_the_corridor_bound_tries_only_what_the_corridor_rule_allows():
+    """lookahead:corridor=1 flies no manoeuvre that corridor_allowed rules out at that decision,
+    where the unbound lookahead may; a bad flag names itself."""
+    from agents.policies import MANOEUVRES, corridor_allowed
+
+    env = gymnasium.make("hale_env/StarNavManoeuvre-v0", scenario="day-cruise", episode_s=3600.0)
+    obs, _ = env.reset(seed=2)
+    left = MANOEUVRES.index("offset_left")
+    for _ in range(40):  # fly offset left until the rule forbids more of it
+        if not corridor_allowed(env, env.unwrapped.action_masks())[left]:
+            break
+        obs, *_ = env.step(left)
+    mask = env.unwrapped.action_masks()
+    allowed = corridor_allowed(env, mask)
+    assert not allowed[left] and mask[left], "the test needs a state where the corridor rule forbids offset_left"
+    bound = make_policy("lookahead:horizon=2,corridor=1", env)
+    action, _ = bound.predict(obs, action_masks=mask)
+    assert allowed[int(action)]
+    assert bound._corridor_mask(mask).tolist() == allowed.tolist()
+    with pytest.raises(ValueError, match="corridor"):
+        make_policy("lookahead:corridor=maybe", env)

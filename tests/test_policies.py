@@ -490,3 +490,13 @@ def test_a_registered_loader_builds_name_equals_path_specs(monkeypatch):
         make_policy("broken=x", env)
     with pytest.raises(ValueError):
         register_loader("fixed", lambda e, path: None)
+
+
+def test_a_policy_list_keeps_each_policys_options_together():
+    from agents.policies import split_policy_list
+
+    assert split_policy_list("fixed, lookahead:horizon=5,corridor=1,greedy,ppo=agents/m.zip,random:seed=3") == [
+        "fixed", "lookahead:horizon=5,corridor=1", "greedy", "ppo=agents/m.zip", "random:seed=3"]
+    # a key that is no option of the policy before it stays a spec of its own (and fails by name later)
+    assert split_policy_list("lookahead:horizon=5,seed=1") == ["lookahead:horizon=5", "seed=1"]
+    assert split_policy_list("greedy,,fixed") == ["greedy", "fixed"]
