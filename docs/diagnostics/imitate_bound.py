@@ -6,7 +6,7 @@
 Flies the corridor-bound lookahead (``lookahead:horizon=5,corridor=1``) on the training seeds
 0..EPISODES-1 of ``day-cruise`` (in JOBS processes, one numba thread each), keeps every
 decision's observation, mask and the bound's action, and fits a MaskablePPO policy of the
-committed models' network ([64, 64], tanh) to them by maximum likelihood (Adam, lr 1e-3,
+committed models' network (configs/agents/maskable-ppo.yaml's policy_kwargs) to them by maximum likelihood (Adam, lr 1e-3,
 minibatches of 256; the last tenth of the episodes held out for the accuracy). Then it flies
 the fitted policy on the held-out seeds 100000-100029 and prints its mean position error,
 return and route cost, with the paired differences from the policy named ``info-greedy`` in
@@ -52,6 +52,17 @@ def _collect(job):
             obs, _, term, trunc, _ = env.step(action)
             done = term or trunc
     return np.array(obs_l), np.array(mask_l), np.array(act_l), np.array(seed_l)
+
+
+def committed_hyperparameters(env_id: str) -> dict:
+    """configs/agents/maskable-ppo.yaml for ``env_id``, as ``hale-env train`` reads it (without
+    observation normalisation, which these probes do not do)."""
+    from agents.train import load_hyperparameters, validate_hyperparameters
+
+    hp = validate_hyperparameters("maskable-ppo", load_hyperparameters("maskable-ppo", env_id))
+    if hp.pop("normalize"):
+        raise SystemExit("the probes train without VecNormalize; the config asks for it")
+    return hp
 
 
 def held_out_env(env_id: str, n: int = 30):
@@ -133,8 +144,9 @@ def main() -> None:
 
     torch.set_num_threads(1)
     torch.manual_seed(0)
-    model = MaskablePPO("MlpPolicy", gymnasium.make(args.env, scenario="day-cruise"), seed=0, device="cpu",
-                        policy_kwargs={"net_arch": [64, 64], "activation_fn": torch.nn.Tanh})
+    hp = committed_hyperparameters(args.env)
+    model = MaskablePPO(hp["policy"], gymnasium.make(args.env, scenario="day-cruise"), seed=0, device="cpu",
+                        policy_kwargs=hp["policy_kwargs"])
     policy = model.policy
     act = act.reshape(len(act), -1)
     A = torch.as_tensor(act[:, 0] if act.shape[1] == 1 else act)

@@ -77,7 +77,7 @@ def make(env_id: str, n: int, seed: int) -> WithSigmas:
 
 
 def main() -> None:
-    from imitate_bound import HELD_OUT, fly, report
+    from imitate_bound import HELD_OUT, committed_hyperparameters, fly, report
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--env", default="hale_env/StarNavManoeuvre-v0")
@@ -87,10 +87,8 @@ def main() -> None:
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)
-    model = MaskablePPO("MlpPolicy", VecMonitor(make(args.env, 8, 0)), seed=0, device="cpu", n_steps=512,
-                        batch_size=128, n_epochs=10, learning_rate=3e-4, gamma=0.99, gae_lambda=0.95, clip_range=0.2,
-                        ent_coef=0.01, vf_coef=0.5, max_grad_norm=0.5,
-                        policy_kwargs={"net_arch": [64, 64], "activation_fn": torch.nn.Tanh})
+    hp = committed_hyperparameters(args.env)
+    model = MaskablePPO(hp.pop("policy"), VecMonitor(make(args.env, 8, 0)), seed=0, device="cpu", **hp)
     t0 = time.time()
     model.learn(args.timesteps)
     print(f"{args.timesteps} timesteps in {time.time() - t0:.0f} s")
