@@ -48,15 +48,18 @@ class EpisodeResult:
 
 
 def build_policy(spec, env):
-    """A policy from its spec: fixed, greedy, random (with :options), NAME=PATH for a saved model
+    """A policy from its spec: fixed, greedy, random (with :options; LABEL=NAME:options reports
+    a variant under a name of its own, ``plan5=info-greedy:horizon=5``), NAME=PATH for a saved model
     (an SB3 ``PATH.zip``; ``rllib=PATH``, or any NAME with a folder PATH, for an RLlib checkpoint's
     run folder, :class:`agents.rllib.RLlibPolicy`, needing the [rllib] extra), or a (name, factory)
     pair whose factory(env) builds a policy of your own."""
-    from .policies import make_policy
+    from .policies import make_policy, unlabelled
 
     name = build_name(spec)
     if not isinstance(spec, str):
         return name, spec[1](env)
+    if unlabelled(spec)[0] is not None:
+        return name, make_policy(spec, env)
     if "=" in spec.split(":", 1)[0]:  # NAME=PATH (options of a hand-written policy follow a colon)
         path = spec.split("=", 1)[1]
         if name == "rllib" or Path(path).is_dir():
@@ -71,8 +74,13 @@ def build_policy(spec, env):
 
 def build_name(spec) -> str:
     """The name a policy spec is reported under (as :func:`build_policy` names it)."""
+    from .policies import unlabelled
+
     if not isinstance(spec, str):
         return str(spec[0])
+    label = unlabelled(spec.strip())[0]
+    if label is not None:
+        return label
     head = spec.split(":", 1)[0]
     return head.split("=", 1)[0] if "=" in head else spec.split(":")[0]
 

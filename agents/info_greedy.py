@@ -24,11 +24,23 @@ arcseconds away), and the noise of the future enters P only through the estimate
 corrections. ``tests/test_info_greedy.py`` checks it: the scores with the future's random
 streams replaced by others differ by less than 1e-3 relative.
 
+``horizon=K`` (``info-greedy:horizon=5``) makes it a planner over the same model: a candidate's
+score is the sum of the predicted costs of K intervals, the candidate's own and then K - 1 of a
+default continuation (hold the route, the sensors by the environment's rule: the two with the
+faintest predicted limiting magnitude outside the exclusion zones), still flown from the saved
+state and still scored by the filter's sigmas alone. It sees what a manoeuvre's learned bias is
+worth a few minutes on, which the one-interval score does not (a turn costs attitude and
+position uncertainty while it lasts and pays after it), and nothing of the truth's errors or the
+future's noise: a policy the aircraft could fly, at K times the one-step cost. K = 1 is the
+one-step manager, bit for bit. ``continuation=greedy`` continues with the greedy sky policy's
+choices instead (the continuation of the lookahead bound, :mod:`agents.lookahead`, so that the
+two differ only in what they know).
+
 Candidates: ``StarNav-v0`` every allowed sensor set; ``StarNavManoeuvre-v0`` every allowed
 manoeuvre inside the corridor (the sensors by the environment's rule); ``StarNavJoint-v0`` every
 allowed set holding the route, then every allowed manoeuvre with the set that scored best (a
-coordinate search: 11 intervals per decision instead of 36). Costs one interval's flight per
-candidate per decision.
+coordinate search: 11 candidates per decision instead of 36). Costs ``horizon`` intervals' flight
+per candidate per decision.
 """
 
 from __future__ import annotations
@@ -37,30 +49,60 @@ import numpy as np
 
 from hale_env.envs.actions import HOLD_ROUTE
 
-from .policies import Policy, corridor_allowed
+from .policies import GreedySkyPolicy, Policy, corridor_allowed
+
+CONTINUATIONS = ("hold", "greedy")
 
 
 class InfoGreedyPolicy(Policy):
     """``predict`` like every hale-env policy; see the module docstring."""
 
-    def __init__(self, env):
+    def __init__(self, env, horizon: int = 1, continuation: str = "hold"):
         super().__init__(env)
+        if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+            raise ValueError(f"info-greedy: horizon must be an integer >= 1 (intervals per candidate), got {horizon!r}")
+        if continuation not in CONTINUATIONS:
+            raise ValueError(f"info-greedy: continuation must be one of {', '.join(CONTINUATIONS)}, got {continuation!r}")
+        self.horizon = int(horizon)
+        self.continuation_rule = continuation
+        self._greedy = GreedySkyPolicy(env) if continuation == "greedy" else None
         w = self.unwrapped.scenario.reward
         self.position_weight, self.attitude_weight = float(w.position_weight), float(w.attitude_weight)
         self._saved = None
 
     # --- the prediction ----------------------------------------------------------------------------
 
-    def score(self, action) -> float:
-        """The predicted cost of ``action`` over the next interval (see the module docstring),
-        flown from the saved state; the environment is left in the copy's state."""
-        u = self.unwrapped
-        u.set_state(self._saved)
-        out = u.core.step([action], np.ones(1, dtype=bool))  # the flight alone: no observation, no info
+    def interval_cost(self, out) -> float:
+        """The predicted cost of the interval ``out`` (a core step's result) just flew: the
+        reward's terms with the filter's sigmas in place of the true errors."""
         rec = out["records"][0, :out["written"][0]]
         sigma_h = np.hypot(rec["sigma_position_m"][:, 0], rec["sigma_position_m"][:, 1])
         sigma_att = np.sqrt(np.mean(np.sum(rec["sigma_attitude_arcsec"] ** 2, axis=1)))
         return float(self.position_weight * np.mean(sigma_h) / 1000.0 + self.attitude_weight * sigma_att)
+
+    def continuation(self):
+        """The default action of the planner's later intervals, now: hold the route, the sensors
+        by the environment's rule; or (``continuation="greedy"``) the greedy sky policy's choice,
+        the bound's continuation."""
+        u = self.unwrapped
+        if self._greedy is not None:
+            return self._greedy.predict(None, action_masks=u.action_masks())[0]
+        return self._family_action(u.core.rule_set(0), HOLD_ROUTE)
+
+    def score(self, action) -> float:
+        """The predicted cost of ``action`` over the next ``horizon`` intervals (see the module
+        docstring), flown from the saved state; the environment is left in the copy's state."""
+        u = self.unwrapped
+        u.set_state(self._saved)
+        one = np.ones(1, dtype=bool)
+        out = u.core.step([action], one)  # the flight alone: no observation, no info
+        total = self.interval_cost(out)
+        for _ in range(self.horizon - 1):
+            if out["terminated"][0] or out["truncated"][0]:
+                break
+            out = u.core.step([self.continuation()], one)
+            total += self.interval_cost(out)
+        return total
 
     def _best(self, actions) -> tuple[int, float]:
         scores = [self.score(a) for a in actions]

@@ -20,6 +20,17 @@ heuristics may fly, those predicted to keep the aircraft inside the route's corr
 the next interval (:func:`agents.policies.corridor_allowed`, by the aircraft's own estimate; the
 greedy continuation keeps to it as well): the bound at the heuristics' own route discipline,
 against which a learned agent held to "no higher cost" is measured.
+
+``futures=M`` (``lookahead:horizon=5,corridor=1,futures=4``) takes the future's noise away from
+it: each candidate's return is the mean over M futures whose random streams (IMU, star and
+altimeter noise, the wandering biases' increments) are fresh draws, the same M for every
+candidate of a decision (common random numbers, so the candidates are compared on equal
+futures), drawn from ``SeedSequence([FUTURES_KEY, the flight's seed, the decision's step])``: the
+same seed gives the same choices, and none of the M is the future the aircraft will meet. It
+still knows the present truth (the true errors now, which the aircraft does not): between the
+bound (M = 0, the true future) and the planner on the aircraft's own model
+(``info-greedy:horizon=K``), it splits the bound's edge into what knowing the future's noise
+buys and what knowing the present's truth and planning buy. Cost: M times the bound's.
 """
 
 from __future__ import annotations
@@ -31,16 +42,22 @@ from gymnasium import spaces
 
 from .policies import GreedySkyPolicy, corridor_allowed
 
+FUTURES_KEY = 0x5EED_F07E  # the futures' own entropy word: no stream of the flight is drawn from it
+
 
 class LookaheadPolicy:
     """``predict`` like every hale-env policy; ``horizon`` decisions per rollout (default 10);
-    ``corridor``: only the manoeuvres predicted to stay inside the route's corridor."""
+    ``corridor``: only the manoeuvres predicted to stay inside the route's corridor; ``futures``:
+    0 for the true future, M >= 1 for the mean over M fresh ones."""
 
-    def __init__(self, env, horizon: int = 10, corridor: bool = False):
+    def __init__(self, env, horizon: int = 10, corridor: bool = False, futures: int = 0):
         if not (isinstance(horizon, int) and horizon >= 1):
             raise ValueError(f"horizon must be an integer >= 1, got {horizon!r}")
         if not isinstance(corridor, (bool, np.bool_)):
             raise ValueError(f"corridor must be a bool, got {corridor!r}")
+        if isinstance(futures, bool) or not isinstance(futures, int) or futures < 0:
+            raise ValueError(f"futures must be an integer >= 0 (0: the true future), got {futures!r}")
+        self.futures = futures
         self.env = env
         self.unwrapped = env.unwrapped
         self.horizon = horizon
@@ -77,6 +94,20 @@ class LookaheadPolicy:
     def _action(self, cand):
         return cand[0] if self._discrete else np.array(cand, dtype=np.int64)
 
+    def future_states(self, state) -> list:
+        """The states the candidates are flown from: ``[state]`` (the true future) or, with
+        ``futures`` = M, M copies of it whose flight's noise streams are fresh draws (see the
+        module docstring)."""
+        if not self.futures:
+            return [state]
+        core = state["core"]
+        ss = np.random.SeedSequence([FUTURES_KEY, int(core["flight"]["seed"]), int(core["steps"])])
+        out = []
+        for child in ss.spawn(self.futures):
+            streams = tuple(np.random.Generator(np.random.PCG64(g)).bit_generator.state for g in child.spawn(3))
+            out.append({**state, "core": {**core, "flight": {**core["flight"], "rng": streams}}})
+        return out
+
     def rollout_return(self, action, state) -> float:
         """The return of ``action`` then the continuation for ``horizon - 1`` decisions, from
         ``state`` (the environment is left in the rollout's last state)."""
@@ -99,11 +130,12 @@ class LookaheadPolicy:
         if self.corridor:
             mask = self._corridor_mask(mask)
         saved = u.get_state()
+        starts = self.future_states(saved)
         best, best_value = None, -np.inf
         for cand in self._candidates:
             if not self._allowed(cand, mask):
                 continue
-            value = self.rollout_return(self._action(cand), saved)
+            value = float(np.mean([self.rollout_return(self._action(cand), s) for s in starts]))
             if value > best_value:
                 best, best_value = cand, value
         u.set_state(saved)

@@ -380,10 +380,10 @@ HAND_WRITTEN: dict[str, tuple[type, dict[str, tuple[str, type]]]] = {
 }
 
 
-def _lookahead(env, horizon: int = 10, corridor: bool = False):
+def _lookahead(env, horizon: int = 10, corridor: bool = False, futures: int = 0):
     from .lookahead import LookaheadPolicy  # a bound, not a policy: see agents/lookahead.py
 
-    return LookaheadPolicy(env, horizon=horizon, corridor=corridor)
+    return LookaheadPolicy(env, horizon=horizon, corridor=corridor, futures=futures)
 
 
 def flag(text: str) -> bool:
@@ -396,16 +396,17 @@ def flag(text: str) -> bool:
     raise ValueError(f"{text!r} is not 0/1, true/false or yes/no")
 
 
-HAND_WRITTEN["lookahead"] = (_lookahead, {"horizon": ("horizon", int), "corridor": ("corridor", flag)})
+HAND_WRITTEN["lookahead"] = (_lookahead, {"horizon": ("horizon", int), "corridor": ("corridor", flag),
+                                          "futures": ("futures", int)})
 
 
-def _info_greedy(env):
-    from .info_greedy import InfoGreedyPolicy  # the one-step information-driven manager
+def _info_greedy(env, **kwargs):
+    from .info_greedy import InfoGreedyPolicy  # the information-driven manager (one step, or K)
 
-    return InfoGreedyPolicy(env)
+    return InfoGreedyPolicy(env, **kwargs)
 
 
-HAND_WRITTEN["info-greedy"] = (_info_greedy, {})
+HAND_WRITTEN["info-greedy"] = (_info_greedy, {"horizon": ("horizon", int), "continuation": ("continuation", str)})
 
 # name -> loader(env, arg) for specs "NAME=ARG" (e.g. a learned model "ppo=PATH"), see register_loader
 LOADERS: dict[str, Callable[[Any, str], Any]] = {}
@@ -430,30 +431,47 @@ def _parse_value(name: str, key: str, text: str, kind: type):
         raise ValueError(f"policy {name!r}: {key}={text!r} is not a valid {kind.__name__}") from None
 
 
+def unlabelled(spec: str) -> tuple[str | None, str]:
+    """(label, spec) of a hand-written policy under a name of its own, ``LABEL=NAME[:options]``
+    (``plan5=info-greedy:horizon=5``: two variants of one policy in one evaluation); (None, spec)
+    for any other spec (``NAME=PATH`` of a model among them)."""
+    head = spec.partition(":")[0]
+    label, eq, rest = spec.partition("=")
+    if eq and "=" in head and rest.partition(":")[0].strip() in HAND_WRITTEN and label.strip() not in LOADERS:
+        if not label.strip():
+            raise ValueError(f"an empty label in {spec!r}")
+        return label.strip(), rest.strip()
+    return None, spec
+
+
 def split_policy_list(text: str) -> list[str]:
     """The specs of a comma-separated list (the CLI's ``--policies``): a piece ``key=value``
     whose key is an option of the hand-written policy before it continues that policy's options
-    (``fixed,lookahead:horizon=5,corridor=1,greedy`` is three policies), every other piece is a
-    spec of its own."""
+    (``fixed,lookahead:horizon=5,corridor=1,greedy`` is three policies; so is
+    ``fixed,bound=lookahead:horizon=5,corridor=1,greedy``), every other piece is a spec of its
+    own."""
     specs: list[str] = []
     for piece in (p.strip() for p in text.split(",")):
         if not piece:
             continue
         key, eq, _ = piece.partition("=")
-        if eq and specs and ":" in specs[-1].partition("=")[0]:
-            name = specs[-1].partition(":")[0]
-            if name in HAND_WRITTEN and key in HAND_WRITTEN[name][1]:
-                specs[-1] += "," + piece
-                continue
+        if eq and specs:
+            last = unlabelled(specs[-1])[1]
+            if ":" in last.partition("=")[0]:
+                name = last.partition(":")[0]
+                if name in HAND_WRITTEN and key in HAND_WRITTEN[name][1]:
+                    specs[-1] += "," + piece
+                    continue
         specs.append(piece)
     return specs
 
 
 def make_policy(spec: str, env):
     """A policy for ``env`` from a spec: ``NAME`` or ``NAME:key=value[,key=value...]`` for the
-    hand-written ones (``fixed:period=20``, ``random:seed=3``, ``greedy:margin=0.3``), ``NAME=ARG``
-    for a registered loader. Unknown names or keys are a ValueError listing the known ones."""
-    spec = spec.strip()
+    hand-written ones (``fixed:period=20``, ``random:seed=3``, ``greedy:margin=0.3``), the same
+    under a label of its own (``LABEL=NAME:options``, :func:`unlabelled`), ``NAME=ARG`` for a
+    registered loader. Unknown names or keys are a ValueError listing the known ones."""
+    spec = unlabelled(spec.strip())[1]
     head, sep, rest = spec.partition("=")
     if sep and ":" not in head:  # NAME=ARG
         if head not in LOADERS:
@@ -478,4 +496,4 @@ def make_policy(spec: str, env):
 
 
 __all__ = ["Policy", "FixedSchedulePolicy", "RandomPolicy", "GreedySkyPolicy", "make_policy", "register_loader",
-           "known_policies", "split_policy_list", "prefer_hold", "corridor_allowed", "turned_about_vertical", "MANOEUVRE_MARGIN", "HAND_WRITTEN", "LOADERS"]
+           "known_policies", "split_policy_list", "unlabelled", "prefer_hold", "corridor_allowed", "turned_about_vertical", "MANOEUVRE_MARGIN", "HAND_WRITTEN", "LOADERS"]

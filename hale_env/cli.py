@@ -198,8 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--env", required=True, type=_env_id, metavar="ID", help="environment id")
     ev.add_argument("--scenario", required=True, type=_scenario, metavar="NAME", help="scenario name or YAML path")
     ev.add_argument("--policies", required=True, metavar="LIST",
-                    help="comma-separated: fixed, greedy, random (with :key=value options, e.g. random:seed=1, "
-                         "lookahead:horizon=5,corridor=1), "
+                    help="comma-separated: fixed, greedy, random, info-greedy, lookahead (with :key=value options, "
+                         "e.g. random:seed=1, info-greedy:horizon=10, lookahead:horizon=5,corridor=1,futures=4; "
+                         "LABEL=NAME:options reports a variant under its own name, plan10=info-greedy:horizon=10), "
                          "NAME=PATH for a saved Stable-Baselines3 model (ppo=agents/models/ppo.zip), rllib=PATH "
                          "for an RLlib checkpoint (its run folder OUT/RUN; needs the [rllib] extra)")
     ev.add_argument("--episodes", type=_positive_int, default=30, metavar="N", help="episodes per policy (default 30)")

@@ -62,3 +62,35 @@ def test_the_corridor_bound_tries_only_what_the_corridor_rule_allows():
     assert bound._corridor_mask(mask).tolist() == allowed.tolist()
     with pytest.raises(ValueError, match="corridor"):
         make_policy("lookahead:corridor=maybe", env)
+
+
+def test_the_futures_are_fresh_shared_by_the_candidates_and_reproducible():
+    """lookahead:futures=M flies each candidate from M copies of the present whose noise streams
+    are fresh: the present is the same (the flight's row), the futures differ from the true one
+    and from each other, the same state gives the same futures, and a decision leaves the
+    environment's continuation bit-identical."""
+    a = gymnasium.make("hale_env/StarNavManoeuvre-v0", scenario="day-cruise", **SHORT)
+    b = gymnasium.make("hale_env/StarNavManoeuvre-v0", scenario="day-cruise", **SHORT)
+    obs_a, _ = a.reset(seed=5)
+    b.reset(seed=5)
+    policy = make_policy("lookahead:horizon=2,futures=3", a)
+    saved = a.unwrapped.get_state()
+    starts = policy.future_states(saved)
+    assert len(starts) == 3
+    for s in starts:
+        assert s["core"]["flight"]["row"] is saved["core"]["flight"]["row"]
+    streams = [s["core"]["flight"]["rng"] for s in [saved, *starts]]
+    assert len({repr(x) for x in streams}) == 4
+    assert [s["core"]["flight"]["rng"] for s in policy.future_states(saved)] == streams[1:]
+    true_return = policy.rollout_return(3, saved)
+    returns = [policy.rollout_return(3, s) for s in starts]
+    assert len(set(returns + [true_return])) == 4
+    a.unwrapped.set_state(saved)
+    for _ in range(3):
+        action, _ = policy.predict(obs_a, action_masks=a.unwrapped.action_masks())
+        obs_a, ra, *_ = a.step(action)
+        obs_b, rb, *_ = b.step(action)
+        assert np.array_equal(obs_a, obs_b) and ra == rb
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="futures"):
+            LookaheadPolicy(a, horizon=2, futures=bad)

@@ -500,3 +500,23 @@ def test_a_policy_list_keeps_each_policys_options_together():
     # a key that is no option of the policy before it stays a spec of its own (and fails by name later)
     assert split_policy_list("lookahead:horizon=5,seed=1") == ["lookahead:horizon=5", "seed=1"]
     assert split_policy_list("greedy,,fixed") == ["greedy", "fixed"]
+
+
+def test_a_hand_written_policy_may_run_under_a_label_of_its_own():
+    """LABEL=NAME:options: two variants of one policy in one evaluation, each reported under its
+    label; NAME=PATH stays a model's spec."""
+    from agents.evaluate import build_name, build_policy
+    from agents.info_greedy import InfoGreedyPolicy
+    from agents.policies import split_policy_list, unlabelled
+
+    specs = split_policy_list("info-greedy,plan5=info-greedy:horizon=5,bound=lookahead:horizon=3,corridor=1,ppo=m.zip")
+    assert specs == ["info-greedy", "plan5=info-greedy:horizon=5", "bound=lookahead:horizon=3,corridor=1", "ppo=m.zip"]
+    assert [build_name(s) for s in specs] == ["info-greedy", "plan5", "bound", "ppo"]
+    assert unlabelled("ppo=m.zip") == (None, "ppo=m.zip")
+    env = gymnasium.make("hale_env/StarNavManoeuvre-v0", scenario="day-cruise")
+    name, policy = build_policy(specs[1], env)
+    assert name == "plan5" and isinstance(policy, InfoGreedyPolicy) and policy.horizon == 5
+    name, bound = build_policy(specs[2], env)
+    assert name == "bound" and bound.horizon == 3 and bound.corridor
+    with pytest.raises(ValueError, match="empty label"):
+        unlabelled(" =greedy")

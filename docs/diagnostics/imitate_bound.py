@@ -1,14 +1,16 @@
-"""Can a policy learn the clairvoyant bound's choices from the observation? Behaviour cloning.
+"""Can a policy learn the clairvoyant bound's (or a planner's) choices from the observation? Behaviour cloning.
 
-    python docs/diagnostics/imitate_bound.py [--env ID] [--episodes 140] [--jobs 2] [--epochs 100]
-        [--reference CSV] [--out DIR]
+    python docs/diagnostics/imitate_bound.py [--env ID] [--teacher SPEC] [--sigmas] [--episodes 140]
+        [--jobs 2] [--epochs 100] [--reference CSV] [--out DIR]
 
-Flies the corridor-bound lookahead (``lookahead:horizon=5,corridor=1``) on the training seeds
-0..EPISODES-1 of ``day-cruise`` (in JOBS processes, one numba thread each), keeps every
-decision's observation, mask and the bound's action, and fits a MaskablePPO policy of the
+Flies the teacher, by default the corridor-bound lookahead (``lookahead:horizon=5,corridor=1``;
+``--teacher info-greedy:horizon=10`` the planner on the aircraft's own model), on the training
+seeds 0..EPISODES-1 of ``day-cruise`` (in JOBS processes, one numba thread each), keeps every
+decision's observation, mask and the teacher's action, and fits a MaskablePPO policy of the
 committed models' network (configs/agents/maskable-ppo.yaml's policy_kwargs) to them by maximum likelihood (Adam, lr 1e-3,
 minibatches of 256; the last tenth of the episodes held out for the accuracy). Then it flies
-the fitted policy on the held-out seeds 100000-100029 and prints its mean position error,
+the fitted policy on the held-out seeds 100000-100029, its manoeuvres held to the corridor rule
+the teachers keep (``agents.policies.corridor_allowed``), and prints its mean position error,
 return and route cost, with the paired differences from the policy named ``info-greedy`` in
 ``--reference`` (an evaluation CSV of the same seeds, e.g. ``hale-env evaluate ... --policies
 info-greedy``). A diagnostic, not a test.
@@ -28,16 +30,20 @@ import numpy as np
 HELD_OUT = 100_000
 
 
+BOUND = "lookahead:horizon=5,corridor=1"
+
+
 def _collect(job):
-    env_id, seeds = job
+    env_id, teacher, sigmas, seeds = job
     os.environ["NUMBA_NUM_THREADS"] = "1"
     import gymnasium
 
     import hale_env  # noqa: F401  (registers the ids)
     from agents.policies import make_policy
+    from ppo_with_sigmas import filter_sigmas
 
     env = gymnasium.make(env_id, scenario="day-cruise")
-    bound = make_policy("lookahead:horizon=5,corridor=1", env)
+    bound = make_policy(teacher, env)
     obs_l, mask_l, act_l, seed_l = [], [], [], []
     for seed in seeds:
         obs, _ = env.reset(seed=int(seed))
@@ -45,7 +51,7 @@ def _collect(job):
         while not done:
             mask = env.unwrapped.action_masks()
             action, _ = bound.predict(obs, action_masks=mask)
-            obs_l.append(obs)
+            obs_l.append(np.concatenate([obs, filter_sigmas(env.unwrapped.core.batch.rows)[0]]) if sigmas else obs)
             mask_l.append(mask)
             act_l.append(np.asarray(action))
             seed_l.append(seed)
@@ -65,25 +71,66 @@ def committed_hyperparameters(env_id: str) -> dict:
     return hp
 
 
-def held_out_env(env_id: str, n: int = 30):
-    """The SB3 adapter of n flights whose first episodes are the held-out seeds."""
+def held_out_env(env_id: str, n: int = 30, sigmas: bool = False):
+    """The SB3 adapter of n flights whose first episodes are the held-out seeds (with the
+    filter's sigmas in the observation: ``sigmas``)."""
     from agents.vec import HaleVecEnv
 
+    if sigmas:
+        from ppo_with_sigmas import make
+
+        return make(env_id, n, HELD_OUT)
     env = HaleVecEnv(env_id, "day-cruise", n)
     env.seed(HELD_OUT)
     return env
 
 
-def fly(model, env):
+class _FlightView:
+    """What :func:`agents.policies.corridor_allowed` reads of an environment, for flight i of a
+    vector environment's core."""
+
+    def __init__(self, core, i: int):
+        self.core, self.i, self.unwrapped = core, i, self
+
+    @property
+    def scenario(self):
+        return self.core.scenario
+
+    def estimated_route_offsets(self):
+        return self.core.estimated_offsets(self.i)
+
+    def position_sigma_m(self):
+        return self.core.position_sigma_m(self.i)
+
+
+def corridor_masks(env) -> np.ndarray:
+    """``env.action_masks()`` with the manoeuvres the corridor rule forbids each flight now
+    taken out, as the teachers (the corridor-bound lookahead, the information-driven manager)
+    had them taken out; the sensor family's masks unchanged."""
+    from agents.policies import corridor_allowed
+    from hale_env.envs.actions import SensorActions
+
+    masks = np.array(env.action_masks(), dtype=bool)
+    core = getattr(env, "core", None) or env.venv.core
+    if isinstance(core.actions, SensorActions):
+        return masks
+    for i in range(len(masks)):
+        masks[i, -6:] = corridor_allowed(_FlightView(core, i), masks[i, -6:])
+    return masks
+
+
+def fly(model, env, corridor: bool = False):
     """(mean position error, return, intervals outside the corridor) of each flight's first
-    episode of ``env`` (an SB3 VecEnv of the held-out seeds, :func:`held_out_env`)."""
+    episode of ``env`` (an SB3 VecEnv of the held-out seeds, :func:`held_out_env`); ``corridor``:
+    the model's manoeuvres held to the corridor rule (:func:`corridor_masks`)."""
     n = env.num_envs
     obs = env.reset()
     alive = np.ones(n, dtype=bool)
     err = [[] for _ in range(n)]
     ret, route = np.zeros(n), np.zeros(n)
     while alive.any():
-        action, _ = model.predict(obs, action_masks=env.action_masks(), deterministic=True)
+        masks = corridor_masks(env) if corridor else env.action_masks()
+        action, _ = model.predict(obs, action_masks=masks, deterministic=True)
         obs, reward, done, infos = env.step(action)
         for i in np.flatnonzero(alive):
             err[i].append(infos[i]["mean_horizontal_error_m"])
@@ -116,6 +163,8 @@ def report(name: str, err, ret, route, reference: Path | None) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--env", default="hale_env/StarNavManoeuvre-v0")
+    ap.add_argument("--teacher", default=BOUND, help=f"the policy spec imitated (default {BOUND})")
+    ap.add_argument("--sigmas", action="store_true", help="the filter's sigmas in the observation as well")
     ap.add_argument("--episodes", type=int, default=140)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--epochs", type=int, default=100)
@@ -124,17 +173,21 @@ def main() -> None:
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     data = args.out / "demonstrations.npz"
+    made_by = f"{args.env} {args.teacher} sigmas={args.sigmas} episodes={args.episodes}"
     if data.exists():
         d = np.load(data)
+        if "made_by" not in d.files or str(d["made_by"]) != made_by:
+            held = d["made_by"] if "made_by" in d.files else "an unnamed teacher"
+            raise SystemExit(f"{data} holds the demonstrations of {held}, not of {made_by}: use another --out")
         obs, mask, act, seed = d["obs"], d["mask"], d["action"], d["seed"]
     else:
         t0 = time.time()
-        chunks = [(args.env, c) for c in np.array_split(np.arange(args.episodes), args.jobs)]
+        chunks = [(args.env, args.teacher, args.sigmas, c) for c in np.array_split(np.arange(args.episodes), args.jobs)]
         with get_context("spawn").Pool(args.jobs) as pool:
             parts = pool.map(_collect, chunks)
         obs, mask, act, seed = (np.concatenate(x) for x in zip(*parts))
-        np.savez(data, obs=obs, mask=mask, action=act, seed=seed)
-        print(f"{args.episodes} episodes of the bound, {len(obs)} decisions, in {time.time() - t0:.0f} s")
+        np.savez(data, obs=obs, mask=mask, action=act, seed=seed, made_by=made_by)
+        print(f"{args.episodes} episodes of {args.teacher}, {len(obs)} decisions, in {time.time() - t0:.0f} s")
 
     import gymnasium
     import torch
@@ -145,7 +198,8 @@ def main() -> None:
     torch.set_num_threads(1)
     torch.manual_seed(0)
     hp = committed_hyperparameters(args.env)
-    model = MaskablePPO(hp["policy"], gymnasium.make(args.env, scenario="day-cruise"), seed=0, device="cpu",
+    model = MaskablePPO(hp["policy"], held_out_env(args.env, 1, True) if args.sigmas
+                        else gymnasium.make(args.env, scenario="day-cruise"), seed=0, device="cpu",
                         policy_kwargs=hp["policy_kwargs"])
     policy = model.policy
     act = act.reshape(len(act), -1)
@@ -155,7 +209,7 @@ def main() -> None:
     val = np.isin(seed, episodes[int(0.9 * len(episodes)):])
     train = np.flatnonzero(~val)
     counts = np.bincount(act[:, -1])
-    print(f"the bound's last action component: {counts.tolist()} (majority {counts.max() / counts.sum():.1%})")
+    print(f"the teacher's last action component: {counts.tolist()} (majority {counts.max() / counts.sum():.1%})")
     opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
     rng = np.random.default_rng(0)
 
@@ -177,7 +231,7 @@ def main() -> None:
     print(f"after {args.epochs} epochs: accuracy {accuracy(np.flatnonzero(~val)):.3f} on the training episodes, "
           f"{accuracy(np.flatnonzero(val)):.3f} on the held-out tenth")
     model.save(args.out / "cloned")
-    report("the cloned policy", *fly(model, held_out_env(args.env)), args.reference)
+    report("the cloned policy", *fly(model, held_out_env(args.env, sigmas=args.sigmas), corridor=True), args.reference)
 
 
 if __name__ == "__main__":

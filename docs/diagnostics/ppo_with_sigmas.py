@@ -31,6 +31,16 @@ from agents.vec import HaleVecEnv
 SIGMA_STATES = [0, 1, 2] + list(range(9, 21))  # velocity, turn-on biases, Gauss-Markov biases
 
 
+def filter_sigmas(rows) -> np.ndarray:
+    """(N, 15) float32: log10 of the filter's 1-sigma of SIGMA_STATES, clipped to [-15, 5], of
+    each flight of ``rows`` (a flight batch's rows; the 21-state filter)."""
+    n = int(rows[0]["n_x"])
+    if n < 21:
+        raise ValueError(f"the scenario's filter has {n} states; this probe needs the 21-state (wandering-bias) one")
+    var = np.diagonal(rows["P"][:, :n * n].reshape(-1, n, n), axis1=1, axis2=2)[:, SIGMA_STATES]
+    return np.clip(0.5 * np.log10(np.maximum(var, 1e-30)), -15.0, 5.0).astype(np.float32)
+
+
 class WithSigmas(VecEnvWrapper):
     """The adapter's observations with the filter's log10 sigmas of SIGMA_STATES appended."""
 
@@ -43,13 +53,7 @@ class WithSigmas(VecEnvWrapper):
         super().__init__(venv, observation_space=spaces.Box(low, high, dtype=np.float32))
 
     def _with_sigmas(self, obs):
-        rows = self.core.batch.rows
-        n = int(rows[0]["n_x"])
-        if n < 21:
-            raise ValueError(f"the scenario's filter has {n} states; this probe needs the 21-state (wandering-bias) one")
-        var = np.diagonal(rows["P"][:, :n * n].reshape(-1, n, n), axis1=1, axis2=2)[:, SIGMA_STATES]
-        extra = np.clip(0.5 * np.log10(np.maximum(var, 1e-30)), -15.0, 5.0)
-        return np.concatenate([obs, extra.astype(np.float32)], axis=1)
+        return np.concatenate([obs, filter_sigmas(self.core.batch.rows)], axis=1)
 
     def reset(self):
         return self._with_sigmas(self.venv.reset())

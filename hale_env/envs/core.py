@@ -163,6 +163,12 @@ class StarNavCore:
         chosen = set(order[: self.scenario.max_active_sensors])
         return tuple(j in chosen for j in range(N_SENSORS))
 
+    def rule_set(self, i: int) -> int:
+        """The index (into ``sensor_sets``) of the set the environment's rule would run on flight i
+        now (the manoeuvre family's sensors: the two with the faintest predicted limiting
+        magnitude, those outside the exclusion zones first)."""
+        return self.sensor_sets.index(self._rule_sensors(self.predicted_sky()[i]))
+
     def _guidance(self, i: int, manoeuvre: int, cross_m: float | None = None) -> np.ndarray:
         """Flight i's autopilot vector for the manoeuvre (``cross_m``: its estimated offset right
         of the track, when known already)."""
