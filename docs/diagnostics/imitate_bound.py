@@ -108,14 +108,14 @@ def corridor_masks(env) -> np.ndarray:
     taken out, as the teachers (the corridor-bound lookahead, the information-driven manager)
     had them taken out; the sensor family's masks unchanged."""
     from agents.policies import corridor_allowed
-    from hale_env.envs.actions import SensorActions
+    from hale_env.envs.actions import N_MANOEUVRES, SensorActions
 
     masks = np.array(env.action_masks(), dtype=bool)
     core = getattr(env, "core", None) or env.venv.core
     if isinstance(core.actions, SensorActions):
         return masks
     for i in range(len(masks)):
-        masks[i, -6:] = corridor_allowed(_FlightView(core, i), masks[i, -6:])
+        masks[i, -N_MANOEUVRES:] = corridor_allowed(_FlightView(core, i), masks[i, -N_MANOEUVRES:])
     return masks
 
 
