@@ -87,6 +87,8 @@ class InfoGreedyPolicy(Policy):
         u = self.unwrapped
         if self._greedy is not None:
             return self._greedy.predict(None, action_masks=u.action_masks())[0]
+        if self.family == "manoeuvre":  # the environment applies its sensor rule itself
+            return HOLD_ROUTE
         return self._family_action(u.core.rule_set(0), HOLD_ROUTE)
 
     def score(self, action) -> float:

@@ -218,22 +218,29 @@ class RandomPolicy(Policy):
 
 def corridor_allowed(env, allowed: np.ndarray) -> np.ndarray:
     """``allowed`` without the manoeuvres predicted to leave the route's corridor in the next
-    interval T, by the aircraft's estimated offset x from the planned track and lag L behind the
+    interval, for the environment's flight now (:func:`corridor_allowed_at` on its scenario, its
+    navigator's estimated offsets from the route and its filter's position sigmas)."""
+    u = env.unwrapped
+    if u.scenario.route.corridor_km is None:
+        return allowed
+    return corridor_allowed_at(u.scenario, *u.estimated_route_offsets(), u.position_sigma_m(), allowed)
+
+
+def corridor_allowed_at(sc, x: float, lag: float, sigma_m, allowed: np.ndarray) -> np.ndarray:
+    """``allowed`` without the manoeuvres predicted to leave the corridor of scenario ``sc`` in the
+    next interval T, by the aircraft's estimated offset x from the planned track and lag L behind the
     planned position: the offsets end at x -+ V T sin(heading_offset) and lag V T (1 -
     cos(heading_offset)) more; the weave (its heading command alternating by +-amplitude every
     half period P) swings by up to its peak-to-peak V sin(amplitude) P / 2 from x and lags
     V T (1 - cos(amplitude)) more; hold_route (it steers back to the track), climb and descend
     stay. Both limits are shrunk by three times the navigator's own 1-sigma horizontal position
-    error (the truth's offsets differ from the estimated ones by the navigation error). No
-    corridor: unchanged."""
-    u = env.unwrapped
-    sc = u.scenario
+    error ``sigma_m`` (north, east; the truth's offsets differ from the estimated ones by the
+    navigation error). No corridor: unchanged."""
     if sc.route.corridor_km is None:
         return allowed
     out = np.array(allowed, dtype=bool)
-    x, lag = u.estimated_route_offsets()
     m = sc.manoeuvre
-    margin = 3.0 * math.hypot(*u.position_sigma_m())
+    margin = 3.0 * math.hypot(*sigma_m)
     v, T, limit = sc.flight.plan.speed_mps, sc.decision_interval_s, 1000.0 * sc.route.corridor_km - margin
     lag_limit = math.inf if sc.route.lag_km is None else 1000.0 * sc.route.lag_km - margin
     off, amp = m.heading_offset_deg * DEG, m.weave_amplitude_deg * DEG
@@ -496,4 +503,4 @@ def make_policy(spec: str, env):
 
 
 __all__ = ["Policy", "FixedSchedulePolicy", "RandomPolicy", "GreedySkyPolicy", "make_policy", "register_loader",
-           "known_policies", "split_policy_list", "unlabelled", "prefer_hold", "corridor_allowed", "turned_about_vertical", "MANOEUVRE_MARGIN", "HAND_WRITTEN", "LOADERS"]
+           "known_policies", "split_policy_list", "unlabelled", "prefer_hold", "corridor_allowed", "corridor_allowed_at", "turned_about_vertical", "MANOEUVRE_MARGIN", "HAND_WRITTEN", "LOADERS"]

@@ -10,7 +10,7 @@ decision's observation, mask and the teacher's action, and fits a MaskablePPO po
 committed models' network (configs/agents/maskable-ppo.yaml's policy_kwargs) to them by maximum likelihood (Adam, lr 1e-3,
 minibatches of 256; the last tenth of the episodes held out for the accuracy). Then it flies
 the fitted policy on the held-out seeds 100000-100029, its manoeuvres held to the corridor rule
-the teachers keep (``agents.policies.corridor_allowed``), and prints its mean position error,
+the teachers keep (``agents.policies.corridor_allowed_at``), and prints its mean position error,
 return and route cost, with the paired differences from the policy named ``info-greedy`` in
 ``--reference`` (an evaluation CSV of the same seeds, e.g. ``hale-env evaluate ... --policies
 info-greedy``). A diagnostic, not a test.
@@ -85,29 +85,11 @@ def held_out_env(env_id: str, n: int = 30, sigmas: bool = False):
     return env
 
 
-class _FlightView:
-    """What :func:`agents.policies.corridor_allowed` reads of an environment, for flight i of a
-    vector environment's core."""
-
-    def __init__(self, core, i: int):
-        self.core, self.i, self.unwrapped = core, i, self
-
-    @property
-    def scenario(self):
-        return self.core.scenario
-
-    def estimated_route_offsets(self):
-        return self.core.estimated_offsets(self.i)
-
-    def position_sigma_m(self):
-        return self.core.position_sigma_m(self.i)
-
-
 def corridor_masks(env) -> np.ndarray:
     """``env.action_masks()`` with the manoeuvres the corridor rule forbids each flight now
     taken out, as the teachers (the corridor-bound lookahead, the information-driven manager)
     had them taken out; the sensor family's masks unchanged."""
-    from agents.policies import corridor_allowed
+    from agents.policies import corridor_allowed_at
     from hale_env.envs.actions import N_MANOEUVRES, SensorActions
 
     masks = np.array(env.action_masks(), dtype=bool)
@@ -115,7 +97,8 @@ def corridor_masks(env) -> np.ndarray:
     if isinstance(core.actions, SensorActions):
         return masks
     for i in range(len(masks)):
-        masks[i, -N_MANOEUVRES:] = corridor_allowed(_FlightView(core, i), masks[i, -N_MANOEUVRES:])
+        masks[i, -N_MANOEUVRES:] = corridor_allowed_at(core.scenario, *core.estimated_offsets(i),
+                                                       core.position_sigma_m(i), masks[i, -N_MANOEUVRES:])
     return masks
 
 

@@ -163,11 +163,13 @@ class StarNavCore:
         chosen = set(order[: self.scenario.max_active_sensors])
         return tuple(j in chosen for j in range(N_SENSORS))
 
-    def rule_set(self, i: int) -> int:
+    def rule_set(self, i: int, sky: np.ndarray | None = None) -> int:
         """The index (into ``sensor_sets``) of the set the environment's rule would run on flight i
         now (the manoeuvre family's sensors: the two with the faintest predicted limiting
-        magnitude, those outside the exclusion zones first)."""
-        return self.sensor_sets.index(self._rule_sensors(self.predicted_sky()[i]))
+        magnitude, those outside the exclusion zones first); ``sky``: the flights' predicted sky
+        now, when at hand."""
+        sky = self.predicted_sky() if sky is None else sky
+        return self.sensor_sets.index(self._rule_sensors(sky[i]))
 
     def _guidance(self, i: int, manoeuvre: int, cross_m: float | None = None) -> np.ndarray:
         """Flight i's autopilot vector for the manoeuvre (``cross_m``: its estimated offset right
@@ -233,7 +235,7 @@ class StarNavCore:
         if np.any(sensor_index[stepped] < 0):
             sky = self.predicted_sky()
             for i in stepped[sensor_index[stepped] < 0]:
-                sensor_index[i] = self.sensor_sets.index(self._rule_sensors(sky[i]))
+                sensor_index[i] = self.rule_set(i, sky)
         active = self._set_matrix[sensor_index] & which[:, None]
         guide = np.zeros((N, G_SIZE))
         mags = np.broadcast_to(self.sensors.mag_limit, (N, N_SENSORS)).copy()
