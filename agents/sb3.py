@@ -420,7 +420,8 @@ def load_model(path: str | Path, env: gym.Env | Any | None = None, algo: str | N
         problem = _action_space_difference(model.action_space, env.action_space)
         if problem:
             raise ValueError(f"action space differs: {problem}; {where}")
-        problem = _observation_space_difference(model.observation_space, env.observation_space)
+        problem = _observation_space_difference(model.observation_space,
+                                                stacked_space(env.observation_space, frame_stack_of(meta)))
         if problem:
             raise ValueError(f"observation space differs: {problem}; {where}")
         here = env_id_of(env)
@@ -428,6 +429,47 @@ def load_model(path: str | Path, env: gym.Env | Any | None = None, algo: str | N
             raise ValueError(f"model {zip_path} was trained on {meta['env_id']}, not on {here}; "
                              f"evaluate it on {meta['env_id']} or train one for {here}")
     return model
+
+
+# --- frame stacking ------------------------------------------------------------------------------
+
+def frame_stack_of(meta: dict[str, Any]) -> int:
+    """The number of observations a model sees side by side (its hyperparameter ``frame_stack``, 1
+    if it has none)."""
+    return int((meta.get("hyperparameters") or {}).get("frame_stack", 1))
+
+
+def stacked_space(space: spaces.Space, k: int) -> spaces.Space:
+    """The observation space of ``k`` stacked observations, as SB3's VecFrameStack makes it."""
+    if k == 1:
+        return space
+    from stable_baselines3.common.vec_env.stacked_observations import StackedObservations
+
+    return StackedObservations(1, k, space).stacked_observation_space
+
+
+class FrameStack:
+    """The last ``k`` observations of each of a batch of episodes side by side, oldest first, as
+    SB3's VecFrameStack gives them in training: an episode's first observation sits after
+    ``k - 1`` frames of zeros."""
+
+    def __init__(self, k: int):
+        self.k = k
+        self.stacked: np.ndarray | None = None
+
+    def __call__(self, obs: np.ndarray, episode_start) -> np.ndarray:
+        n, width = obs.shape
+        starts = np.ones(n, dtype=bool) if episode_start is None else np.broadcast_to(
+            np.asarray(episode_start, dtype=bool), (n,))
+        if self.stacked is None or self.stacked.shape[0] != n:
+            if not starts.all():
+                raise ValueError(f"a frame-stacked model ({self.k} observations) must be told where its episodes "
+                                 f"start: pass episode_start=True with the first observation of each episode")
+            self.stacked = np.zeros((n, width * self.k), dtype=obs.dtype)
+        self.stacked = np.roll(self.stacked, -width, axis=1)
+        self.stacked[starts] = 0
+        self.stacked[:, -width:] = obs
+        return self.stacked.copy()
 
 
 # --- a loaded model as a hale-env policy --------------------------------------------------------
@@ -441,6 +483,10 @@ class SB3Policy:
 
     * a DQN model on the flat id of a MultiDiscrete space answers MultiDiscrete actions;
     * observations are normalised by the model's VecNormalize statistics if it was trained so;
+    * a model trained on stacked observations (hyperparameter ``frame_stack`` K) is given the
+      last K observations of each episode, stacked here as in training (:class:`FrameStack`):
+      pass ``episode_start=True`` with an episode's first observation (the evaluation harness
+      does, as SB3's ``evaluate_policy`` does);
     * ``action_masks`` (the environment's convention: for MultiDiscrete the component masks
       concatenated) go to MaskablePPO as they are. PPO and A2C, which learned without masks,
       choose the highest-probability allowed action of their action distribution (per component
@@ -458,8 +504,14 @@ class SB3Policy:
 
         self.model = model
         self.action_space = action_space if action_space is not None else model.action_space
-        self.observation_space = model.observation_space
         self.metadata = dict(metadata or {})
+        k = frame_stack_of(self.metadata)
+        self._stack = FrameStack(k) if k > 1 else None
+        self.observation_space = model.observation_space
+        if k > 1:  # the environment's observation, one frame of the model's; VecFrameStack builds the
+            # stacked bounds by np.repeat (each element's bound k times in a row), so every k-th is one frame's
+            low, high = model.observation_space.low, model.observation_space.high
+            self.observation_space = spaces.Box(low[..., ::k], high[..., ::k], dtype=model.observation_space.dtype)
         self.vecnormalize = vecnormalize
         self._maskable = isinstance(model, MaskablePPO)
         self._dqn = isinstance(model, DQN)
@@ -504,6 +556,9 @@ class SB3Policy:
         if self.vecnormalize is not None:
             obs = self.vecnormalize.normalize_obs(obs).astype(self.observation_space.dtype)
         vectorized = is_vectorized_observation(obs, self.observation_space)
+        if self._stack is not None:
+            stacked = self._stack(obs if vectorized else obs[None], episode_start)
+            obs, vectorized = (stacked, True) if vectorized else (stacked[0], False)
         if self._maskable:
             action, state = self.model.predict(obs, state, episode_start, deterministic, action_masks=action_masks)
         elif action_masks is None:
@@ -564,7 +619,8 @@ class SB3Policy:
         return best + int(getattr(self.action_space, "start", 0))
 
 
-__all__ = ["ALGOS", "EVAL_SEED_OFFSET", "START_METHOD", "VEC_KINDS", "FlattenMultiDiscrete", "SB3Policy",
+__all__ = ["ALGOS", "EVAL_SEED_OFFSET", "START_METHOD", "VEC_KINDS", "FlattenMultiDiscrete", "FrameStack", "SB3Policy",
+           "frame_stack_of", "stacked_space",
            "algo_class", "check_model_fits_its_scenario", "scenario_change", "describe_space", "flat_mask", "flat_to_multi", "load_model", "make_env_fn", "make_vec_env",
            "metadata_path", "multi_to_flat", "needs_flattening", "read_metadata", "save_model",
            "space_from_description", "vecnormalize_path", "write_metadata"]

@@ -19,7 +19,10 @@ rl-baselines3-zoo: a ``default`` mapping and, optionally, one mapping per enviro
 keys replace the default's. Keys are the algorithm's constructor arguments (``policy``,
 ``n_steps``, ``batch_size``, ``learning_rate``, ``gamma``, ``ent_coef``, ``policy_kwargs`` with
 ``net_arch`` and ``activation_fn`` by name, ...) and ``normalize`` (``true`` or VecNormalize
-arguments; off unless asked, its statistics then saved beside every model). An unknown key or
+arguments; off unless asked, its statistics then saved beside every model) and ``frame_stack``
+(K >= 1, default 1: the policy sees the last K observations side by side, SB3's VecFrameStack,
+zeros before an episode's first; a loaded model stacks its observations itself, see
+:class:`agents.sb3.SB3Policy`). An unknown key or
 a value out of range is a :class:`~hale_env.config.ConfigError` naming it. The number of
 environments and timesteps come from the call, not the file.
 
@@ -102,13 +105,14 @@ _RULES: dict[str, tuple[Any, str]] = {
     "use_sde": (lambda v: v is False, "false (gSDE is for continuous actions)"),
     "normalize": (lambda v: isinstance(v, bool) or (isinstance(v, dict) and set(v) <= _NORMALIZE_KEYS),
                   f"true, false or a mapping of {sorted(_NORMALIZE_KEYS)}"),
+    "frame_stack": (lambda v: _is_int(v) and v >= 1, "a whole number >= 1 (the observations stacked)"),
 }
 
 
 def allowed_keys(algo: str) -> list[str]:
     """The hyperparameters a config may set for ``algo``."""
     params = inspect.signature(algo_class(algo).__init__).parameters
-    return sorted((set(params) - _RESERVED) | {"normalize"})
+    return sorted((set(params) - _RESERVED) | {"normalize", "frame_stack"})
 
 
 def _check_policy_kwargs(value, where: str) -> dict:
@@ -324,6 +328,7 @@ def train(algo: str, env_id: str, scenario: str, timesteps: int, seed: int = 0, 
     raw_hp = load_hyperparameters(algo, env_id, config_path)
     hp = validate_hyperparameters(algo, raw_hp, where=str(config_path or CONFIG_DIR / f"{algo}.yaml"))
     normalize = hp.pop("normalize", False)
+    frame_stack = hp.pop("frame_stack", 1)
     policy = hp.pop("policy")
 
     out_dir = Path(out_dir)
@@ -368,6 +373,10 @@ def train(algo: str, env_id: str, scenario: str, timesteps: int, seed: int = 0, 
             env = VecNormalize(env, gamma=hp.get("gamma", 0.99), **kwargs)
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False,
                                     **{k: v for k, v in kwargs.items() if k != "norm_reward"})
+        if frame_stack > 1:  # after the normalisation: the frames stacked are those the policy sees
+            from stable_baselines3.common.vec_env import VecFrameStack
+
+            env, eval_env = VecFrameStack(env, frame_stack), VecFrameStack(eval_env, frame_stack)
         model = cls(policy, env, seed=seed, tensorboard_log=str(out_dir / "tb"), verbose=verbose, device="cpu", **hp)
         callbacks = _callbacks(base_meta, run_dir, eval_env, seed + EVAL_SEED_OFFSET, eval_freq, n_eval_episodes,
                                checkpoint_freq, n_envs, algo == "maskable-ppo", bool(normalize))

@@ -65,6 +65,12 @@ def _scenario(text: str) -> str:
     return text
 
 
+def _scenario_names() -> list[str]:
+    from .scenario import SCENARIO_DIR
+
+    return sorted(q.stem for q in SCENARIO_DIR.glob("*.yaml"))
+
+
 def _imu_preset(text: str) -> str:
     from .sim.imu import imu_preset_names
 
@@ -72,6 +78,9 @@ def _imu_preset(text: str) -> str:
         raise argparse.ArgumentTypeError(f"unknown IMU preset {text!r}; known: {', '.join(imu_preset_names())}")
     return text
 
+
+# the metrics `hale-env aggregate --metric` offers, kept equal to agents.aggregate.SCORABLE (a test checks)
+AGGREGATE_METRICS = ("mean_position_error_m", "final_position_error_m", "attitude_rmse_arcsec", "return")
 
 # the reproductions that fly the IMU (the others are static or geometric)
 IMU_REPRODUCTIONS = ("table3", "day24", "allan")
@@ -161,7 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="environment id: hale_env/StarNav-v0, hale_env/StarNavManoeuvre-v0 or hale_env/StarNavJoint-v0 "
                          "(the hale_env/ prefix may be left off)")
     tr.add_argument("--scenario", required=True, type=_scenario, metavar="NAME",
-                    help="a scenario of configs/scenarios (paper-night, day-cruise, dawn-24h) or a YAML path")
+                    help=f"a scenario of configs/scenarios ({', '.join(_scenario_names())}) or a YAML path")
     tr.add_argument("--timesteps", required=True, type=_positive_int, metavar="N", help="environment steps to train")
     tr.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the run (default 0)")
     tr.add_argument("--n-envs", type=_positive_int, default=8, metavar="K",
@@ -220,7 +229,49 @@ def build_parser() -> argparse.ArgumentParser:
                          "(needs the [ray] extra)")
     ev.add_argument("--address", default=None, metavar="ADDR",
                     help="a Ray cluster to join (auto: the one `ray start --head` started here); implies --ray")
+    ag = sub.add_parser("aggregate", help="pool evaluations of several tasks with rliable: IQM, stratified bootstrap "
+                                          "intervals, probability of improvement, performance profile (needs the [rl] extra)",
+                        description="Pool the evaluation CSVs of several tasks (an id on a scenario family each) with "
+                                    "rliable: per policy the IQM, mean and median of the scores normalised per task "
+                                    "(1 - value / the baseline's task mean; higher is better) with 95 % stratified "
+                                    "bootstrap intervals, the probability of improvement over a reference, the route "
+                                    "cost and the share of episodes inside the corridor; writes OUT/aggregate.json "
+                                    "and two plots.")
+    ag.add_argument("--task", required=True, action="append", metavar="NAME=CSV[+CSV]",
+                    help="a task and its evaluation CSV (hale-env evaluate's evaluation.csv; CSV+CSV joins runs of other "
+                         "seeds or other policies, an episode found in two runs being the same result), repeatable: "
+                         "--task StarNav-v0/day-cruise=results/evaluation.csv")
+    ag.add_argument("--policies", default=None, metavar="LIST",
+                    help="comma-separated policies to compare (default: those every task holds)")
+    ag.add_argument("--metric", default="mean_position_error_m",
+                    choices=AGGREGATE_METRICS,
+                    help="the per-episode metric scored (default mean_position_error_m)")
+    ag.add_argument("--baseline", default="fixed", metavar="NAME",
+                    help="the policy whose task mean normalises the scores (default fixed)")
+    ag.add_argument("--reference", default=None, metavar="NAME",
+                    help="report each policy's probability of improvement over this one")
+    ag.add_argument("--reps", type=_int_at_least(100), default=10_000, metavar="N",
+                    help="bootstrap resamples (default 10000)")
+    ag.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the resampling (default 0)")
+    ag.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help=f"output folder (default {DEFAULT_OUT}/)")
+    ag.add_argument("--no-plot", action="store_true", help="skip the plots")
     return parser
+
+
+def _aggregate(args: argparse.Namespace) -> int:
+    try:
+        from agents.aggregate import run
+    except ImportError as exc:
+        print(f"hale-env aggregate needs the [rl] extra (pip install -e \".[rl]\"): {exc}", file=sys.stderr)
+        return 2
+    policies = None if args.policies is None else [p.strip() for p in args.policies.split(",") if p.strip()]
+    try:
+        run(args.task, policies, metric=args.metric, baseline=args.baseline, reference=args.reference, reps=args.reps,
+            seed=args.seed, out_dir=args.out, make_plots=not args.no_plot)
+    except ImportError as exc:  # rliable itself missing
+        print(f"hale-env aggregate needs rliable (the [rl] extra): {exc}", file=sys.stderr)
+        return 2
+    return 0
 
 
 def _evaluate(args: argparse.Namespace) -> int:
@@ -352,8 +403,9 @@ def _writable_dir(path: Path | None, what: str) -> None:
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
-    if args.command == "evaluate":
+    if args.command in ("evaluate", "aggregate"):
         _writable_dir(args.out, "--out")
+    if args.command == "evaluate":
         for flag, path in (("--json", args.json_path), ("--csv", args.csv_path)):
             if path is not None:
                 if path.is_dir():
@@ -384,6 +436,8 @@ def main(argv: list[str] | None = None) -> int:
             return _train(args, argv)
         if args.command == "evaluate":
             return _evaluate(args)
+        if args.command == "aggregate":
+            return _aggregate(args)
     except (ConfigError, ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, PermissionError,
             TypeError) as exc:
         print(f"hale-env {args.command}: {_one_line(exc)}", file=sys.stderr)

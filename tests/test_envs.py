@@ -17,7 +17,7 @@ from hale_env.envs import ENV_IDS
 from hale_env.envs.star_nav import MANOEUVRES, N_OBS, OBSERVATION_LAYOUT, StarNavEnv, sensor_sets
 from hale_env.scenario import load_scenario
 
-SCENARIOS = ("paper-night", "day-cruise", "day-cruise-south", "dawn-24h")
+SCENARIOS = ("paper-night", "day-cruise", "day-cruise-south", "day-random", "dawn-24h")
 SHORT = {"episode_s": 600.0}  # ten decisions, for the tests that run whole episodes
 
 
@@ -201,7 +201,7 @@ def test_sensor_sets_respect_the_budget():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"scenario": "no-such-scenario"}, "known scenarios: dawn-24h, day-cruise, day-cruise-south, paper-night"),
+    ({"scenario": "no-such-scenario"}, "known scenarios: dawn-24h, day-cruise, day-cruise-south, day-random, paper-night"),
     ({"scenario": "day-cruise", "max_active_sensors": 4}, "max_active_sensors"),
     ({"scenario": "day-cruise", "decision_interval_s": 7.0}, "episode_s"),
     ({"scenario": "day-cruise", "flight": {"navigator": {"mode": "exact"}}}, r"flight\.navigator\.mode"),
@@ -333,3 +333,25 @@ def test_the_reward_is_minus_the_weighted_navigation_error_of_the_interval(scena
         _, reward, _, _, info = env.step(k)
         want = -(wp * info["mean_horizontal_error_m"] / 1000.0 + wa * info["attitude_rms_arcsec"] + wc * info["cost"])
         assert reward == pytest.approx(want, rel=1e-12, abs=1e-15)
+
+
+def test_the_training_family_holds_day_cruise_and_leaves_the_held_out_family_out():
+    """day-random (the randomised daytime family a learned agent may train on) contains every
+    start day-cruise can draw, and none that day-cruise-south (the held-out family) can: its
+    latitudes stop at 20 S, where the held-out ones begin; all else (aircraft, IMU, route, reward)
+    is day-cruise's."""
+    rnd, cruise, south = (load_scenario(n) for n in ("day-random", "day-cruise", "day-cruise-south"))
+    for key in ("local_solar_hour", "lat_deg", "lon_deg", "heading_deg", "altitude_m"):
+        a, c = getattr(rnd.start, key), getattr(cruise.start, key)
+        assert a.low <= c.low and c.high <= a.high, key
+    assert rnd.start.date_first <= cruise.start.date_first and cruise.start.date_last <= rnd.start.date_last
+    assert south.start.lat_deg.high <= rnd.start.lat_deg.low  # disjoint: 20-50 S against 20 S - 60 N
+    assert (rnd.start.heading_deg.low, rnd.start.heading_deg.high) == (0.0, 360.0)
+    same = ("route", "reward", "flight", "episode_s", "decision_interval_s", "max_active_sensors", "sky")
+    for key in same:
+        assert getattr(rnd, key) == getattr(cruise, key), key
+    rng = np.random.default_rng(0)
+    from hale_env.scenario import draw_start
+
+    lats = [draw_start(rnd, rng)["lat_deg"] for _ in range(2000)]
+    assert min(lats) >= -20.0 and max(lats) <= 60.0

@@ -41,7 +41,7 @@ prefix = sys.argv[1]
 assert hale_env.__file__.startswith(prefix), ("not the wheel's hale_env", hale_env.__file__)
 assert str(CONFIG_DIR).startswith(prefix), ("configs not from the wheel", CONFIG_DIR)
 scenarios = sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
-assert scenarios == ["dawn-24h", "day-cruise", "day-cruise-south", "paper-night"], scenarios
+assert scenarios == ["dawn-24h", "day-cruise", "day-cruise-south", "day-random", "paper-night"], scenarios
 for env_id in sorted(ENV_IDS):
     for sc in scenarios:
         env = gymnasium.make(env_id, scenario=sc, episode_s=120.0)
@@ -77,7 +77,7 @@ def test_the_wheel_installs_in_a_fresh_venv_and_runs_from_outside_the_repository
     outside.mkdir()
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     out = _run([python, "-c", CHECK, site], cwd=outside, env=env)
-    assert out.count("ok ") == 3 * 4, out  # every id x scenario
+    assert out.count("ok ") == 3 * 5, out  # every id x scenario
     hale = env_dir / "bin" / "hale-env"
     _run([hale, "reproduce", "fig10", "--out", str(outside / "fig10"), "--no-plot", "--no-progress"], cwd=outside,
          env=env)

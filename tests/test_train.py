@@ -412,3 +412,18 @@ def test_the_rllib_module_imports_without_rllib():
             "sys.exit(f'imported {bad}' if bad else 0)")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert result.returncode == 0, result.stderr
+
+
+def test_every_committed_agent_config_validates_for_every_id():
+    """configs/agents/*.yaml (but rl-zoo3's own format) load and validate for each id, the
+    algorithm named by the file's stem (maskable-ppo-stack4.yaml and maskable-ppo-tuned.yaml are
+    MaskablePPO's)."""
+    from agents.train import CONFIG_DIR
+
+    files = sorted(p for p in CONFIG_DIR.glob("*.yaml") if p.stem != "rl-zoo3")
+    assert {p.stem for p in files} >= {"ppo", "a2c", "dqn", "maskable-ppo", "maskable-ppo-tuned", "maskable-ppo-stack4"}
+    for path in files:
+        algo = next(a for a in sorted(ALGOS, key=len, reverse=True) if path.stem == a or path.stem.startswith(a + "-"))
+        for env_id in (SENSORS, MANOEUVRE, JOINT):
+            hp = load_hyperparameters(algo, env_id, path)
+            validate_hyperparameters(algo, hp, where=str(path))

@@ -55,3 +55,26 @@ def test_an_optuna_study_runs_its_trials_and_reports(zoo_python, tmp_path):
     trials = list(csv.DictReader(reports[0].open()))
     assert len(trials) == 2 and all(t["state"] == "COMPLETE" for t in trials)
     assert all(t["value"] not in ("", "nan") for t in trials)
+    # the trials were scored with the action masks (MaskableEvalCallback in rl-zoo3's place)
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    probe = subprocess.run([zoo_python, "-c", "from agents.zoo import register; register(); "
+                            "import rl_zoo3.exp_manager as m; print(m.TrialEvalCallback.__mro__[1].__name__)"],
+                           env=env, capture_output=True, text=True, timeout=300)
+    assert probe.stdout.strip() == "MaskableEvalCallback", probe.stderr[-2000:]
+    # its best trial becomes a hale-env config section (rl-zoo3's converter), the study a record
+    config, record = tmp_path / "tuned.yaml", tmp_path / "study.json"
+    out = subprocess.run([zoo_python, "-m", "agents.zoo", "export-best", "--report", str(reports[0]), "--env",
+                          "hale_env/StarNav-v0", "--config", str(config), "--record", str(record)],
+                         env=env, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    import json
+
+    from agents.train import load_hyperparameters
+
+    study = json.loads(record.read_text())
+    best = max(trials, key=lambda t: float(t["value"]))
+    assert study["best"]["number"] == int(best["number"]) and study["n_trials"] == 2
+    hp = load_hyperparameters("maskable-ppo", "hale_env/StarNav-v0", config)  # validated as every config is
+    assert hp["n_steps"] == 2 ** int(best["params_n_steps_pow"])
+    assert hp["gamma"] == pytest.approx(1 - float(best["params_one_minus_gamma"]))
+    assert hp["policy_kwargs"]["activation_fn"] == best["params_activation_fn"]
