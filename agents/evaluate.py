@@ -226,26 +226,27 @@ def format_summary(summary: dict) -> str:
 
 def plot_profile(results: list[EpisodeResult], path: Path, metric: str = "mean_position_error_m") -> None:
     """The performance profile (Agarwal et al. 2021) of each policy: the fraction of its episodes
-    whose ``metric`` is at most tau, against tau, with the 95 % bootstrap band of that fraction."""
+    whose ``metric`` is at most tau, against tau, with the 95 % band of rliable's stratified
+    bootstrap (one task: the episodes resampled; seeded, so the figure is reproducible)."""
+    from rliable.library import score_distributions  # the fraction of runs above each tau
+
     from hale_env.reproduce.common import pyplot
+
+    from .aggregate import _interval_estimates
 
     plt = pyplot()
     names = list(dict.fromkeys(r.policy for r in results))
-    values = {n: np.sort([r.metrics[metric] for r in results if r.policy == n]) for n in names}
-    every = np.concatenate(list(values.values()))
-    taus = np.linspace(0.0, float(np.percentile(every, 99)) * 1.05, 200)
-    rng = np.random.default_rng(0)
+    values = {n: np.array([r.metrics[metric] for r in results if r.policy == n])[:, None] for n in names}
+    every = np.concatenate([v.ravel() for v in values.values()])
+    taus = np.linspace(0.0, float(np.percentile(every, 99)) * 1.05, 120)
+    frac, band = _interval_estimates(values, lambda v: 1.0 - score_distributions(v, taus), 1000, 0)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for k, name in enumerate(names):
-        v = values[name]
-        frac = (v[None, :] <= taus[:, None]).mean(axis=1)
-        boot = v[rng.integers(0, v.size, size=(2000, v.size))]
-        fb = (boot[:, None, :] <= taus[None, :, None]).mean(axis=2)
-        ax.plot(taus, frac, color=f"C{k}", label=name)
-        ax.fill_between(taus, *np.percentile(fb, [2.5, 97.5], axis=0), color=f"C{k}", alpha=0.15)
+        ax.plot(taus, frac[name], color=f"C{k}", label=name)
+        ax.fill_between(taus, band[name][0], band[name][1], color=f"C{k}", alpha=0.15)
     ax.set_xlabel(f"tau: {METRIC_LABELS[metric]}")
     ax.set_ylabel("fraction of episodes at or below tau")
-    ax.set_title("performance profile (95 % bootstrap band)")
+    ax.set_title("performance profile (rliable: 95 % stratified bootstrap band)")
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
