@@ -17,7 +17,8 @@ For each policy: the interquartile mean (IQM), mean and median of the normalised
 its 95 % stratified-bootstrap interval (rliable's ``get_interval_estimates``: episodes resampled
 within each task), and the probability of improvement over a reference policy (the Mann-Whitney
 probability that an episode of the policy scores above one of the reference on the same task,
-averaged over tasks) with its interval; the route cost and the share of episodes inside the
+averaged over tasks) with its interval (a fifth as many resamples: each is a Mann-Whitney
+statistic per task); the route cost and the share of episodes inside the
 corridor, averaged over the tasks, as the constraint's record. Plots: the interval estimates and
 the performance profile (the fraction of episodes, over all tasks, scoring above tau), both drawn by
 ``rliable.plot_utils``. Same inputs and seed: the same figures, bit for bit.
@@ -40,7 +41,7 @@ AGGREGATES = ("IQM", "mean", "median")
 REPS = 10_000
 
 
-def _interval_estimates(scores: dict, func, reps: int, seed: int):
+def seeded_interval_estimates(scores: dict, func, reps: int, seed: int):
     """rliable's ``get_interval_estimates``, reproducible: rliable 1.2's StratifiedBootstrap draws
     its resampling indices from numpy's global generator whatever ``random_state`` says, so the
     global generator is seeded for the call and given back its state after it (the caller's draws
@@ -150,25 +151,23 @@ def aggregate(tasks: list[Task], policies: list[str] | None = None, metric: str 
     if reference is not None and reference not in policies:
         raise ValueError(f"the reference {reference!r} is not among the policies {policies}")
     scores = score_matrices(tasks, policies, metric, baseline)
-    point, ci = _interval_estimates(scores, _aggregate, reps, seed)
+    point, ci = seeded_interval_estimates(scores, _aggregate, reps, seed)
     out: dict = {"metric": metric, "baseline": baseline, "reference": reference, "tasks": [t.name for t in tasks],
                  "episodes_per_task": int(next(iter(scores.values())).shape[0]), "reps": reps, "seed": seed,
                  "policies": {}}
     for p in policies:
-        seeds = {t.name: sorted(t.rows[p]) for t in tasks}
         entry = {name: {"value": float(point[p][k]), "ci95": [float(ci[p][0, k]), float(ci[p][1, k])]}
                  for k, name in enumerate(AGGREGATES)}
-        for c in CONSTRAINT:
-            entry[c] = float(np.mean([np.mean([t.rows[p][s][c] for s in seeds[t.name]]) for t in tasks]))
+        for c in CONSTRAINT:  # the mean over tasks of each task's mean over its episodes
+            entry[c] = float(np.mean([np.mean([m[c] for m in t.rows[p].values()]) for t in tasks]))
         out["policies"][p] = entry
     if reference is not None:
-        pairs = {f"{p},{reference}": (scores[p], scores[reference]) for p in policies if p != reference}
+        pairs = {p: (scores[p], scores[reference]) for p in policies if p != reference}
         if pairs:
-            pp, pci = _interval_estimates(pairs, metrics.probability_of_improvement, max(reps // 5, 100), seed + 1)
-            for key in pairs:
-                p = key.split(",")[0]
+            pp, pci = seeded_interval_estimates(pairs, metrics.probability_of_improvement, max(reps // 5, 100), seed + 1)
+            for p in pairs:
                 out["policies"][p][f"P(better than {reference})"] = {
-                    "value": float(np.squeeze(pp[key])), "ci95": [float(v) for v in np.ravel(pci[key])]}
+                    "value": float(np.squeeze(pp[p])), "ci95": [float(v) for v in np.ravel(pci[p])]}
     out["_scores"] = scores
     return out
 
@@ -213,7 +212,7 @@ def plot_aggregate(summary: dict, path_intervals: Path, path_profile: Path) -> N
     plt.close(fig)
     every = np.concatenate([s.ravel() for s in scores.values()])
     taus = np.linspace(float(np.percentile(every, 1)), float(np.percentile(every, 99)), 101)
-    profiles, bands = _interval_estimates(scores, lambda s: score_distributions(s, taus),
+    profiles, bands = seeded_interval_estimates(scores, lambda s: score_distributions(s, taus),
                                            max(summary["reps"] // 5, 100), summary["seed"] + 2)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=bands, colors=colors, ax=ax,
@@ -246,4 +245,5 @@ def run(task_specs: list[str], policies: list[str] | None = None, metric: str = 
 
 
 __all__ = ["aggregate", "format_aggregate", "load_task", "parse_task", "plot_aggregate", "run", "score_matrices",
+           "seeded_interval_estimates",
            "SCORABLE", "AGGREGATES"]

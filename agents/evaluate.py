@@ -232,14 +232,14 @@ def plot_profile(results: list[EpisodeResult], path: Path, metric: str = "mean_p
 
     from hale_env.reproduce.common import pyplot
 
-    from .aggregate import _interval_estimates
+    from .aggregate import seeded_interval_estimates
 
     plt = pyplot()
     names = list(dict.fromkeys(r.policy for r in results))
     values = {n: np.array([r.metrics[metric] for r in results if r.policy == n])[:, None] for n in names}
     every = np.concatenate([v.ravel() for v in values.values()])
     taus = np.linspace(0.0, float(np.percentile(every, 99)) * 1.05, 120)
-    frac, band = _interval_estimates(values, lambda v: 1.0 - score_distributions(v, taus), 1000, 0)
+    frac, band = seeded_interval_estimates(values, lambda v: 1.0 - score_distributions(v, taus), 1000, 0)
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for k, name in enumerate(names):
         ax.plot(taus, frac[name], color=f"C{k}", label=name)

@@ -451,7 +451,9 @@ def stacked_space(space: spaces.Space, k: int) -> spaces.Space:
 class FrameStack:
     """The last ``k`` observations of each of a batch of episodes side by side, oldest first, as
     SB3's VecFrameStack gives them in training: an episode's first observation sits after
-    ``k - 1`` frames of zeros."""
+    ``k - 1`` frames of zeros. ``episode_start`` marks the rows whose episode starts with this
+    observation; None means none does (as SB3's recurrent ``predict`` reads it), except on the
+    first call or a new batch size, which start every row."""
 
     def __init__(self, k: int):
         self.k = k
@@ -459,9 +461,12 @@ class FrameStack:
 
     def __call__(self, obs: np.ndarray, episode_start) -> np.ndarray:
         n, width = obs.shape
-        starts = np.ones(n, dtype=bool) if episode_start is None else np.broadcast_to(
-            np.asarray(episode_start, dtype=bool), (n,))
-        if self.stacked is None or self.stacked.shape[0] != n:
+        fresh = self.stacked is None or self.stacked.shape[0] != n
+        if episode_start is None:
+            starts = np.full(n, fresh)
+        else:
+            starts = np.broadcast_to(np.asarray(episode_start, dtype=bool), (n,))
+        if fresh:
             if not starts.all():
                 raise ValueError(f"a frame-stacked model ({self.k} observations) must be told where its episodes "
                                  f"start: pass episode_start=True with the first observation of each episode")

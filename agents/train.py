@@ -115,6 +115,14 @@ def allowed_keys(algo: str) -> list[str]:
     return sorted((set(params) - _RESERVED) | {"normalize", "frame_stack"})
 
 
+def activation_classes() -> dict:
+    """The activation functions a config may name (``policy_kwargs.activation_fn``): name -> torch class."""
+    import torch.nn as nn
+
+    return {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU, "silu": nn.SiLU,
+            "gelu": nn.GELU}
+
+
 def _check_policy_kwargs(value, where: str) -> dict:
     if not isinstance(value, dict):
         raise ConfigError(f"{where}.policy_kwargs: must be a mapping (net_arch, activation_fn, ...), got {value!r}")
@@ -129,10 +137,7 @@ def _check_policy_kwargs(value, where: str) -> dict:
                               f"pi/vf (or qf) -> list, got {arch!r}")
     act = out.get("activation_fn")
     if act is not None:
-        import torch.nn as nn
-
-        names = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU, "leaky_relu": nn.LeakyReLU, "silu": nn.SiLU,
-                 "gelu": nn.GELU}
+        names = activation_classes()
         if act not in names:
             raise ConfigError(f"{where}.policy_kwargs.activation_fn: unknown {act!r}; known: {', '.join(_ACTIVATIONS)}")
         out["activation_fn"] = names[act]

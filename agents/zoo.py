@@ -146,6 +146,7 @@ def read_report(report_csv) -> list[dict]:
 
 
 def best_trial(trials: list[dict]) -> dict:
+    """The completed trial of the highest value (the earliest of equals)."""
     done = [t for t in trials if t["state"] == "COMPLETE" and t["value"] is not None]
     if not done:
         raise ValueError("the study has no completed trial")
@@ -158,13 +159,14 @@ def tuned_hyperparameters(params: dict) -> dict:
     register()
     from rl_zoo3 import hyperparams_opt
 
+    from .train import activation_classes
+
     hp = hyperparams_opt.HYPERPARAMS_CONVERTER["ppo_mask"](dict(params))
     kwargs = dict(hp.get("policy_kwargs") or {})
     if "activation_fn" in kwargs:
-        kwargs["activation_fn"] = {"Tanh": "tanh", "ReLU": "relu", "ELU": "elu", "LeakyReLU": "leaky_relu"}[
-            kwargs["activation_fn"].__name__]
+        kwargs["activation_fn"] = {cls: name for name, cls in activation_classes().items()}[kwargs["activation_fn"]]
     hp["policy_kwargs"] = kwargs
-    return {k: (float(v) if isinstance(v, float) else v) for k, v in hp.items()}
+    return hp
 
 
 def export_best(report_csv, env_id: str, config_path, record_path, command: str = "") -> dict:

@@ -75,7 +75,7 @@ def test_iqm_is_scipys_trimmed_mean_and_the_harness_interval_agrees_with_rliable
     from rliable import metrics
     from scipy.stats import trim_mean
 
-    from agents.aggregate import _interval_estimates
+    from agents.aggregate import seeded_interval_estimates
 
     summary = aggregate(two_tasks, ["fixed", "greedy", "ppo"], reps=2000, seed=3)
     for p in ("greedy", "ppo"):
@@ -89,7 +89,7 @@ def test_iqm_is_scipys_trimmed_mean_and_the_harness_interval_agrees_with_rliable
     v = np.array([two_tasks[0].rows["ppo"][s]["mean_position_error_m"] for s in sorted(two_tasks[0].rows["ppo"])])
     ours = iqm_ci(v, np.random.default_rng(0), n=10_000)
     before = np.random.get_state()[1].copy()
-    point, ci = _interval_estimates({"ppo": v[:, None]}, lambda x: np.array([metrics.aggregate_iqm(x)]), 10_000, 0)
+    point, ci = seeded_interval_estimates({"ppo": v[:, None]}, lambda x: np.array([metrics.aggregate_iqm(x)]), 10_000, 0)
     assert np.array_equal(np.random.get_state()[1], before), "the caller's global generator was disturbed"
     assert ours[0] == pytest.approx(float(point["ppo"][0]), rel=1e-12)
     width = ours[2] - ours[1]

@@ -108,3 +108,14 @@ def test_the_committed_stacked_config_is_the_plain_one_with_four_frames():
     plain = load_hyperparameters("maskable-ppo", SENSORS)
     assert stacked.pop("frame_stack") == 4
     assert stacked == plain
+
+
+def test_no_episode_start_continues_the_episode_as_sb3_reads_it():
+    """``episode_start=None`` is no start (SB3's recurrent predict reads it so), save the first call:
+    None at every step after the first stacks as False would."""
+    rng = np.random.default_rng(3)
+    frames = rng.standard_normal((6, 1, 4)).astype(np.float32)
+    a, b = FrameStack(3), FrameStack(3)
+    for k, f in enumerate(frames):
+        np.testing.assert_array_equal(a(f, None), b(f, np.array([k == 0])))
+    assert np.array_equal(a.stacked[0, :4], frames[3, 0]) and np.array_equal(a.stacked[0, -4:], frames[5, 0])
