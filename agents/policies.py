@@ -232,10 +232,13 @@ def corridor_allowed_at(sc, x: float, lag: float, sigma_m, allowed: np.ndarray) 
     planned position: the offsets end at x -+ V T sin(heading_offset) and lag V T (1 -
     cos(heading_offset)) more; the weave (its heading command alternating by +-amplitude every
     half period P) swings by up to its peak-to-peak V sin(amplitude) P / 2 from x and lags
-    V T (1 - cos(amplitude)) more; hold_route (it steers back to the track), climb and descend
-    stay. Both limits are shrunk by three times the navigator's own 1-sigma horizontal position
-    error ``sigma_m`` (north, east; the truth's offsets differ from the estimated ones by the
-    navigation error). No corridor: unchanged."""
+    V T (1 - cos(amplitude)) more; climb and descend fly the route heading, so x stays where it
+    is (their path angle's lag, some metres an interval, is not counted): they are allowed while
+    |x| is inside the limit, so that an aircraft past it is not held out there by altitude
+    steps; hold_route (it steers back to the track) is always allowed. Both limits are shrunk by
+    three times the navigator's own 1-sigma horizontal position error ``sigma_m`` (north, east;
+    the truth's offsets differ from the estimated ones by the navigation error). No corridor:
+    unchanged."""
     if sc.route.corridor_km is None:
         return allowed
     out = np.array(allowed, dtype=bool)
@@ -250,6 +253,8 @@ def corridor_allowed_at(sc, x: float, lag: float, sigma_m, allowed: np.ndarray) 
     out[MANOEUVRES.index("offset_left")] &= abs(x - shift) <= limit and off_lag_ok
     out[MANOEUVRES.index("offset_right")] &= abs(x + shift) <= limit and off_lag_ok
     out[MANOEUVRES.index("weave")] &= abs(x) + swing <= limit and lag + v * T * (1.0 - math.cos(amp)) <= lag_limit
+    for name in ("climb", "descend"):
+        out[MANOEUVRES.index(name)] &= abs(x) <= limit
     return out
 
 

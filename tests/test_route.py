@@ -10,6 +10,7 @@ import pytest
 from scipy.integrate import quad
 
 import hale_env  # noqa: F401  (registers the ids)
+from agents.policies import MANOEUVRES, corridor_allowed_at
 from hale_env.config import ConfigError
 from hale_env.earth import WGS84_A, WGS84_E2, radii
 from hale_env.envs.core import StarNavCore
@@ -169,6 +170,26 @@ def test_hold_route_steers_back_to_the_track():
     assert abs(estimated) < 500.0
     # what separates the truth's offset from the estimated one is the navigator's error
     assert abs(cross[-1] - estimated) <= out[-1][3]["horizontal_error_m"] + 1.0
+
+
+def test_climb_and_descend_keep_the_offset_so_the_corridor_rule_holds_them_to_its_limit():
+    """Climb and descend fly the route heading: once the turn back from an offset is flown, an
+    altitude step moves the cross-track offset by tens of metres an interval where a 30 deg offset
+    moves it 1.8 km. So the corridor rule allows them only while the estimated offset is inside
+    its limit (the corridor less three times the filter's horizontal 1-sigma); hold_route, which
+    steers back, stays allowed past it."""
+    actions = [np.array([3, 1])] * 3 + [np.array([3, MANOEUVRES.index("climb")]), np.array([3, MANOEUVRES.index("descend")])]
+    _, out = _episode(JOINT_ID, actions, route={"corridor_km": 100.0})
+    cross = np.array([o[3]["cross_track_m"] for o in out])
+    assert np.diff(cross)[1] < -1500.0 and abs(cross[4] - cross[3]) < 100.0
+    sc = load_scenario("day-cruise")  # a corridor of 5 km
+    every = np.ones(len(MANOEUVRES), dtype=bool)
+    for sigma_m, limit in (((0.0, 0.0), 5000.0), ((300.0, 400.0), 5000.0 - 1500.0)):
+        for x in (limit - 1.0, -(limit - 1.0), limit + 1.0, -(limit + 1.0)):
+            allowed = corridor_allowed_at(sc, x, 0.0, sigma_m, every)
+            inside = abs(x) <= limit
+            assert allowed[MANOEUVRES.index("climb")] == inside and allowed[MANOEUVRES.index("descend")] == inside
+            assert allowed[MANOEUVRES.index("hold_route")]
 
 
 def test_the_observation_carries_the_estimated_offsets():

@@ -26,7 +26,7 @@
 # costs as much as 1 km of mean position error (route_weight 1.0; it is in `cost`, with the
 # exclusion costs). Measured over seeds 100000-100029 on StarNavManoeuvre-v0: random manoeuvres
 # reach 518 m of mean error but spend 176 intervals outside (return -355), holding the route
-# 922 m (-345), the greedy sky policy 735 m (-273), the information-driven manager 550 m (-188).
+# 922 m (-345), the greedy sky policy 735 m (-273), the information-driven manager 546 m (-187).
 # Power: the budget of two sensors is the power limit; cost_power (sensor-seconds) is reported
 # and not weighted.
 name: day-cruise
