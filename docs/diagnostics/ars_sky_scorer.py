@@ -28,6 +28,7 @@ diagnostic, not a test: about 12 s an iteration on two threads with the defaults
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import time
 from pathlib import Path
@@ -78,8 +79,8 @@ def choose(theta, obs, masks, set_matrix) -> np.ndarray:
     return np.argmax(np.where(masks, scores(theta, obs, set_matrix), -np.inf), axis=1)
 
 
-def greedy_weights(n_sets: int, set_matrix: np.ndarray) -> np.ndarray:
-    theta = np.zeros(N_FEATURES + n_sets)
+def greedy_weights(set_matrix: np.ndarray) -> np.ndarray:
+    theta = np.zeros(N_FEATURES + len(set_matrix))
     theta[0] = 1.0
     theta[N_FEATURES:] = 1e-3 * (set_matrix.sum(axis=1) - 1)  # the larger set on a tie
     return theta
@@ -133,9 +134,8 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     probe = gym.make(ENV_ID, scenario=SCENARIO)
     set_matrix = np.array(probe.unwrapped.sensor_sets, dtype=float)
-    n_sets = len(set_matrix)
     probe.close()
-    theta = greedy_weights(n_sets, set_matrix)
+    theta = greedy_weights(set_matrix)
 
     def vector(n):
         return gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point", scenario=SCENARIO)
@@ -191,8 +191,6 @@ def main() -> int:
 
 def _rows(folder: Path) -> dict[str, list[list[str]]]:
     """The harness CSV's rows per policy, the policy's name left out."""
-    import csv
-
     out: dict[str, list[list[str]]] = {}
     with (folder / "evaluation.csv").open() as fh:
         for row in csv.reader(fh):
