@@ -8,16 +8,24 @@
 * :func:`scenario_change`, whether the scenario a model was trained on still resolves to the
   configuration recorded at training (a model trained before its scenario's physics changed no
   longer fits it);
-* :func:`check_env_id`, a ValueError naming the hale-env ids for an id Gymnasium does not know.
+* :func:`check_env_id`, a ValueError naming the hale-env ids for an id Gymnasium does not know;
+* :class:`ModelFileError` and :class:`UntrustedModelError`, a model file that cannot be read, or
+  whose loading would unpickle (run code) and was not trusted;
+* :func:`atomic_write` and :func:`atomic_open`, a file written whole or not at all (a temporary
+  file in the same folder, flushed to disk, then renamed over the target with ``os.replace``: a
+  run cut short leaves the old file or the new one, never half of one).
 
 Nothing here imports a learning library: both backends, and the evaluation harness, build on it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import os
 import platform
 import shlex
+import tempfile
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -32,6 +40,53 @@ def check_env_id(env_id: str) -> None:
         from hale_env.envs import ENV_IDS
 
         raise ValueError(f"unknown environment id {env_id!r}; hale-env ids: {', '.join(ENV_IDS)}")
+
+
+# --- model files ---------------------------------------------------------------------------------
+
+class ModelFileError(ValueError):
+    """A model file that cannot be read as one: the message names the file and what is wrong."""
+
+
+class UntrustedModelError(ModelFileError):
+    """A model whose loading would unpickle (run code from the file), refused without ``trust=True``."""
+
+
+# --- files written whole or not at all ------------------------------------------------------------
+
+@contextlib.contextmanager
+def atomic_open(path: str | Path, mode: str = "w", **kwargs):
+    """A file object writing to a temporary file beside ``path``, renamed over ``path`` when the
+    block ends without error (flushed and fsync'ed first); on an error (a full disk, say) the
+    temporary file is removed and ``path`` keeps what it held."""
+    path = Path(path)
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_open writes a whole file: mode 'w' or 'wb', not {mode!r}")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        os.chmod(tmp, path.stat().st_mode & 0o7777 if path.exists() else 0o666 & ~_umask())
+        with os.fdopen(fd, mode, **kwargs) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def atomic_write(path: str | Path, data: bytes | str) -> Path:
+    """``data`` written to ``path`` whole or not at all (:func:`atomic_open`)."""
+    with atomic_open(path, "wb" if isinstance(data, bytes) else "w") as fh:
+        fh.write(data)
+    return Path(path)
 
 
 # --- a run's folder, versions and command line ---------------------------------------------------
@@ -141,5 +196,5 @@ def scenario_change(meta: dict[str, Any]) -> str | None:
     return None
 
 
-__all__ = ["check_env_id", "describe_space", "override_words", "run_dir", "scenario_change", "space_from_description",
+__all__ = ["ModelFileError", "UntrustedModelError", "atomic_open", "atomic_write", "check_env_id", "describe_space", "override_words", "run_dir", "scenario_change", "space_from_description",
            "train_command", "versions"]

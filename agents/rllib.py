@@ -25,7 +25,10 @@ functions, so importing it without RLlib works and the first use says what to in
   metadata ``OUT/RUN/checkpoint.json``.
 * :class:`RLlibPolicy`: a checkpoint's RL module (``RLModule.from_checkpoint`` on its module
   sub-path; torch only, no Ray cluster) behind the ``predict`` every hale-env policy answers
-  (``hale-env evaluate --policies rllib=OUT/RUN``).
+  (``hale-env evaluate --policies rllib=OUT/RUN --trust-model``). RLlib's checkpoint unpickles
+  its module's class and constructor arguments (``class_and_ctor_args.pkl``) and its state, and
+  unpickling runs whatever code the file was made to hold: a checkpoint loads only with
+  ``trust=True`` (the CLI's ``--trust-model``), and the refusal says why.
 
 Seeds: ``seed=S`` seeds RLlib (``config.debugging(seed=S)``: torch, numpy and random in the
 driver and in every env runner). RLlib resets env runner ``w`` (1, 2, ...; 0 is the local one when
@@ -51,8 +54,8 @@ from gymnasium import spaces
 import hale_env  # noqa: F401  (registers the ids, also inside the env runners)
 from hale_env.envs.actions import FlatActions
 
-from .common import (check_env_id, describe_space, override_words, run_dir, scenario_change, space_from_description,
-                     train_command, versions)
+from .common import (UntrustedModelError, atomic_write, check_env_id, describe_space, override_words, run_dir, scenario_change,
+                     space_from_description, train_command, versions)
 
 INSTALL = 'pip install "hale-env[rllib]"'
 ENV_NAME = "hale_env_rllib"
@@ -487,7 +490,7 @@ def train_rllib(env_id: str, scenario: str, timesteps: int, seed: int = 0, num_e
         "saved_utc": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
         "run_dir": str(folder), "torch_threads": 1, "versions": versions(("ray", "torch", "gymnasium")),
     }
-    (folder / METADATA_NAME).write_text(json.dumps(meta, indent=2, default=str) + "\n")
+    atomic_write(folder / METADATA_NAME, json.dumps(meta, indent=2, default=str) + "\n")
     return checkpoint
 
 
@@ -540,12 +543,18 @@ class RLlibPolicy:
 
     @classmethod
     def load(cls, path: str | Path, env: gym.Env | None = None, seed: int | None = None,
-             check_scenario: bool = True) -> "RLlibPolicy":
+             check_scenario: bool = True, trust: bool = False) -> "RLlibPolicy":
         """The policy of a checkpoint written by :func:`train_rllib` (``path``: its run folder or its
         ``checkpoint/``), checked against ``env`` (its id and spaces) and, with ``check_scenario``,
-        against the scenario as it is now (a stale checkpoint is refused, naming what changed)."""
+        against the scenario as it is now (a stale checkpoint is refused, naming what changed).
+        Loading unpickles the checkpoint (it may run code from it): refused unless ``trust=True``."""
         require_rllib()
         ckpt, meta = find_checkpoint(path)
+        if not trust:
+            raise UntrustedModelError(
+                f"the RLlib checkpoint {ckpt} is refused: RLlib loads it by unpickling (its module's class and "
+                f"constructor arguments, its state), and unpickling runs whatever code the files were made to hold; "
+                f"load it only if you trust where it came from, with --trust-model (trust=True in Python)")
         if env is not None:
             spec = getattr(env, "spec", None)
             here = getattr(spec, "id", None)

@@ -189,16 +189,18 @@ def export_best(report_csv, env_id: str, config_path, record_path, command: str 
     else:
         doc = {"default": read_yaml_mapping(CONFIG_DIR / "maskable-ppo.yaml")["default"]}
     doc[env_id] = hp
-    config_path.write_text("# MaskablePPO with the hyperparameters of each id's Optuna study (rl-zoo3 -optimize),\n"
-                           "# written by python -m agents.zoo export-best; the studies are recorded beside the\n"
-                           "# models (agents/models/*.study.json). default: maskable-ppo.yaml's.\n"
-                           + dump_yaml(doc, sort_keys=False))
+    from .common import atomic_write
+
+    atomic_write(config_path, "# MaskablePPO with the hyperparameters of each id's Optuna study (rl-zoo3 -optimize),\n"
+                              "# written by python -m agents.zoo export-best; the studies are recorded beside the\n"
+                              "# models (agents/models/*.study.json). default: maskable-ppo.yaml's.\n"
+                              + dump_yaml(doc, sort_keys=False))
     record = {"env_id": env_id, "report": Path(report_csv).name, "command": command,
               "objective": "mean evaluation return of the trial's last evaluation (rl-zoo3, with the action masks)",
               "n_trials": len(trials), "completed": sum(t["state"] == "COMPLETE" for t in trials),
               "pruned": sum(t["state"] == "PRUNED" for t in trials), "best": best, "hyperparameters": hp,
               "trials": trials}
-    record_path.write_text(json.dumps(record, indent=2) + "\n")
+    atomic_write(record_path, json.dumps(record, indent=2) + "\n")
     return record
 
 

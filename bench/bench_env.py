@@ -128,7 +128,8 @@ def process_based(scenario: str, steps: int, num_envs: int = 2) -> float:
     return rate
 
 
-def train_rate(scenario: str, num_envs: int, timesteps: int, threads: int, repeats: int = 1) -> float | None:
+def train_rate(scenario: str, num_envs: int, timesteps: int, threads: int, repeats: int = 1,
+               env_id: str = "hale_env/StarNav-v0") -> float | None:
     try:
         import torch
         from sb3_contrib import MaskablePPO
@@ -139,10 +140,10 @@ def train_rate(scenario: str, num_envs: int, timesteps: int, threads: int, repea
 
     numba.set_num_threads(threads)
     torch.set_num_threads(1)
-    hp = validate_hyperparameters("maskable-ppo", load_hyperparameters("maskable-ppo", "hale_env/StarNav-v0"))
+    hp = validate_hyperparameters("maskable-ppo", load_hyperparameters("maskable-ppo", env_id))
     hp.pop("normalize", None)
     policy = hp.pop("policy")
-    env = make_vec_env("hale_env/StarNav-v0", scenario, num_envs, 0, "maskable-ppo", vec="native")
+    env = make_vec_env(env_id, scenario, num_envs, 0, "maskable-ppo", vec="native")
     model = MaskablePPO(policy, env, seed=0, device="cpu", **hp)
     model.learn(hp.get("n_steps", 512) * num_envs)  # warm: the first rollout and update
     rate = 0.0
@@ -154,6 +155,41 @@ def train_rate(scenario: str, num_envs: int, timesteps: int, threads: int, repea
     return rate
 
 
+def pointing_task(args) -> dict:
+    """The pointing task's targets: StarTrack-v0's native vector env (``day-track``, 10 s a step)
+    against StarNav-v0's (``day-cruise``, 60 s) on one thread, in alternating rounds of blocks
+    (the best block's rate of each), its 2-thread rate, and MaskablePPO's timesteps/s on it."""
+    blocks = {"track_1": [], "nav_1": [], "track_2": []}
+    cases = {"track_1": ("hale_env/StarTrack-v0", "day-track", 1), "nav_1": ("hale_env/StarNav-v0", "day-cruise", 1),
+             "track_2": ("hale_env/StarTrack-v0", "day-track", 2)}
+    envs = {k: _native_env(e, sc, args.num_envs) for k, (e, sc, _) in cases.items()}
+    block = max(args.steps // 2, 20 * args.num_envs)
+    for _ in range(args.rounds):
+        for k, (_, _, threads) in cases.items():
+            numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+            step = envs[k][1]
+            n, t0 = 0, time.perf_counter()
+            while n < block:
+                step()
+                n += args.num_envs
+            blocks[k].append(n / (time.perf_counter() - t0))
+    out = {k: max(v) for k, v in blocks.items()}
+    out["track_over_nav_1_thread"] = out["track_1"] / out["nav_1"]
+    print(f"pointing task: {args.rounds} rounds of {block} env-steps, taking turns; best block")
+    print(f"{'StarTrack-v0 (day-track, 10 s), native vector, 1 thread':>60}  {out['track_1']:9.0f}")
+    print(f"{'StarNav-v0 (day-cruise, 60 s), native vector, 1 thread':>60}  {out['nav_1']:9.0f}")
+    print(f"{'StarTrack-v0 / StarNav-v0, 1 thread (target >= 3x)':>60}  {out['track_over_nav_1_thread']:9.2f}x")
+    print(f"{'StarTrack-v0, native vector, 2 threads':>60}  {out['track_2']:9.0f}")
+    rate = train_rate("day-track", args.num_envs, args.train_timesteps, 2, args.train_repeats,
+                      env_id="hale_env/StarTrack-v0")
+    out["train_timesteps_per_s"] = rate
+    if rate is not None:
+        out["train_over_env_2_threads"] = rate / out["track_2"]
+        print(f"{'MaskablePPO learn() on it, 2 threads (target >= half the env)':>60}  {rate:9.0f}  "
+              f"({out['train_over_env_2_threads']:.2f} of the env's 2-thread rate)")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=3000, help="steps per single-env measurement (default 3000)")
@@ -163,6 +199,8 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=10, help="rounds of the 1-vs-2-thread blocks (default 10)")
     ap.add_argument("--train-repeats", type=int, default=2, help="timed learn() calls, the best kept (default 2)")
     ap.add_argument("--quick", action="store_true", help="StarNav-v0 only, and no training")
+    ap.add_argument("--track", action="store_true", help="the pointing task's measurement only (StarTrack-v0 "
+                                                            "against StarNav-v0, and MaskablePPO on it)")
     ap.add_argument("--json", default=None, metavar="PATH")
     args = ap.parse_args()
     for name in ("steps", "num_envs", "train_timesteps", "rounds", "train_repeats"):
@@ -170,6 +208,10 @@ def main() -> None:
             ap.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
     cores = os.cpu_count()
     threads = min(2, numba.config.NUMBA_NUM_THREADS)
+    if args.track:
+        out = {"cpu": platform.processor() or platform.machine(), "cores": cores, **pointing_task(args)}
+        write_json(args.json, out)
+        return
     out: dict = {"scenario": args.scenario, "decision_interval_s": 60, "num_envs": args.num_envs,
                  "cpu": platform.processor() or platform.machine(), "cores": cores}
     print(f"scenario {args.scenario}, 60 s per step, random masked actions, resets included; {cores} cores")

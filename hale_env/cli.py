@@ -159,8 +159,32 @@ def _add_reproduce(sub) -> None:
                      help="a Ray cluster to join (auto: the one `ray start --head` started here); implies --ray")
 
 
+# the flags a new `hale-env train` run needs, and that `--resume RUN` takes from the run's checkpoint
+TRAIN_REQUIRED = ("--algo", "--env", "--scenario", "--timesteps")
+
+
+class TrainParser(OneLineParser):
+    """``hale-env train``'s parser: --algo, --env, --scenario and --timesteps are required, unless
+    --resume RUN names a run to go on with (which takes them from its checkpoint, and refuses
+    them)."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        namespace, extras = super().parse_known_args(args, namespace)
+        given = [f for f in TRAIN_REQUIRED if getattr(namespace, f[2:].replace("-", "_"), None) is not None]
+        if getattr(namespace, "resume", None) is not None:
+            if given or namespace.backend != "sb3":
+                self.error(f"--resume RUN goes on with the run as its checkpoint records it: "
+                           f"{', '.join(given) or '--backend rllib'} cannot be given with it")
+        else:
+            missing = [f for f in TRAIN_REQUIRED if f not in given]
+            if missing:
+                self.error(f"the following arguments are required: {', '.join(missing)} (or --resume RUN)")
+        return namespace, extras
+
+
 def _add_train(sub) -> None:
     """``hale-env train``: a Stable-Baselines3 or RLlib training run."""
+    sub._parser_class, default_class = TrainParser, sub._parser_class  # argparse takes no class per sub-parser
     tr = sub.add_parser("train", help="train a Stable-Baselines3 agent (needs the [rl] extra) or an RLlib PPO agent "
                                       "(--backend rllib, needs the [rllib] extra)",
                         description="Train PPO, A2C, DQN or MaskablePPO on a hale-env environment with the "
@@ -170,15 +194,20 @@ def _add_train(sub) -> None:
                                     "evaluation SEED+10000. With --backend rllib: RLlib's PPO (new API stack, "
                                     "action masking) on --num-env-runners env runners of --n-envs environments "
                                     "each; writes OUT/RUN/checkpoint/ and OUT/RUN/checkpoint.json.")
+    sub._parser_class = default_class
     tr.add_argument("--backend", choices=("sb3", "rllib"), default="sb3",
                     help="sb3: Stable-Baselines3 (default); rllib: RLlib's PPO (needs the [rllib] extra)")
-    tr.add_argument("--algo", required=True, choices=TRAIN_ALGOS, help="the algorithm (with --backend rllib: ppo)")
-    tr.add_argument("--env", required=True, type=_env_id, metavar="ID",
+    tr.add_argument("--algo", choices=TRAIN_ALGOS, help="the algorithm (with --backend rllib: ppo); required")
+    tr.add_argument("--env", type=_env_id, metavar="ID",
                     help="environment id: hale_env/StarNav-v0, hale_env/StarNavManoeuvre-v0 or hale_env/StarNavJoint-v0 "
-                         "(the hale_env/ prefix may be left off)")
-    tr.add_argument("--scenario", required=True, type=_scenario, metavar="NAME",
-                    help=f"a scenario of configs/scenarios ({', '.join(_scenario_names())}) or a YAML path")
-    tr.add_argument("--timesteps", required=True, type=_positive_int, metavar="N", help="environment steps to train")
+                         "(the hale_env/ prefix may be left off); required")
+    tr.add_argument("--scenario", type=_scenario, metavar="NAME",
+                    help=f"a scenario of configs/scenarios ({', '.join(_scenario_names())}) or a YAML path; required")
+    tr.add_argument("--timesteps", type=_positive_int, metavar="N", help="environment steps to train; required")
+    tr.add_argument("--resume", type=Path, default=None, metavar="RUN",
+                    help="go on with the run in folder RUN (OUT/ALGO_ENV_SCENARIO_seedS) from its last checkpoint to "
+                         "its timesteps, as its checkpoint records it (no --algo, --env, --scenario, --timesteps); "
+                         "Ctrl-C during training saves such a checkpoint")
     tr.add_argument("--seed", type=_non_negative_int, default=0, help="seed of the run (default 0)")
     tr.add_argument("--n-envs", type=_positive_int, default=8, metavar="K",
                     help="environments stepped together (default 8; with --vec subproc, one process each: as many "
@@ -220,8 +249,9 @@ def _add_evaluate(sub) -> None:
                     help="comma-separated: fixed, greedy, random, info-greedy, lookahead (with :key=value options, "
                          "e.g. random:seed=1, info-greedy:horizon=10, lookahead:horizon=5,corridor=1,futures=4; "
                          "LABEL=NAME:options reports a variant under its own name, plan10=info-greedy:horizon=10), "
-                         "NAME=PATH for a saved Stable-Baselines3 model (ppo=agents/models/ppo.zip), rllib=PATH "
-                         "for an RLlib checkpoint (its run folder OUT/RUN; needs the [rllib] extra)")
+                         "NAME=PATH for a saved model (ppo=agents/models/maskable-ppo_StarNav-v0_day-cruise.zip), "
+                         "NAME=builtin:ID for the committed model of an id (ppo=builtin:StarNav-v0), rllib=PATH for "
+                         "an RLlib checkpoint (its run folder OUT/RUN; needs the [rllib] extra and --trust-model)")
     ev.add_argument("--episodes", type=_positive_int, default=30, metavar="N", help="episodes per policy (default 30)")
     ev.add_argument("--reference", default=None, metavar="NAME",
                     help="the policy the paired differences are taken from (default fixed, when evaluated)")
@@ -234,6 +264,15 @@ def _add_evaluate(sub) -> None:
     ev.add_argument("--csv", type=Path, default=None, dest="csv_path", help="CSV path (default OUT/evaluation.csv)")
     ev.add_argument("--no-plot", action="store_true", help="skip the plots")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ev.add_argument("--resume", action="store_true",
+                    help="continue the run cut short in --out (the same arguments): the episodes its journal "
+                         "OUT/evaluation.episodes.jsonl holds are read back, the others flown")
+    ev.add_argument("--force", action="store_true",
+                    help="replace the files of another evaluation in --out (removed before the first episode); "
+                         "without it such an --out is refused")
+    ev.add_argument("--trust-model", action="store_true",
+                    help="load model files whose loading unpickles, which runs any code they hold: Stable-Baselines3 "
+                         "zips (model.save's) and RLlib checkpoints; hale-env's own model files need no trust")
     ev.add_argument("--ray", action="store_true",
                     help="run the episodes as Ray tasks (a local Ray, or --address); the numbers are the local run's "
                          "(needs the [ray] extra)")
@@ -313,10 +352,18 @@ def _evaluate(args: argparse.Namespace) -> int:
     try:
         evaluate(args.env, args.scenario, policies, episodes=args.episodes, seed=args.seed, overrides=overrides,
                  progress=not args.no_progress, out_dir=args.out, json_path=args.json_path, csv_path=args.csv_path,
-                 make_plots=not args.no_plot, ray=args.ray, ray_address=args.address, reference=args.reference)
-    except (ConfigError, FileNotFoundError, ValueError, ImportError) as exc:  # ImportError: rllib=PATH without [rllib]
+                 make_plots=not args.no_plot, ray=args.ray, ray_address=args.address, reference=args.reference,
+                 resume=args.resume, force=args.force, trust_model=args.trust_model)
+    except (ConfigError, FileNotFoundError, FileExistsError, ValueError, ImportError, OSError) as exc:
+        # ImportError: rllib=PATH without [rllib]; OSError: a full disk, a read-only folder (OutputError)
         print(f"hale-env evaluate: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        from agents.evaluation.journal import journal_path
+
+        print(f"hale-env evaluate: interrupted; the episodes that ended are kept in {journal_path(args.out)}: "
+              f"the same command with --resume goes on", file=sys.stderr)
+        return 130
     return 0
 
 
@@ -362,11 +409,20 @@ def _train(args: argparse.Namespace, argv: list[str]) -> int:
         return 2
     from .config import ConfigError
 
+    from agents.sb3.train import TrainingInterrupted
+
     try:
         return train_main(args, argv=["hale-env", *argv])
-    except (ConfigError, FileNotFoundError) as exc:
+    except (ConfigError, FileNotFoundError, ValueError, OSError) as exc:  # OSError: a full disk, say
         print(f"hale-env train: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except TrainingInterrupted as exc:
+        print(f"hale-env train: {exc}; go on with: hale-env train --resume {exc.run}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("hale-env train: interrupted (a second Ctrl-C: the model since the last checkpoint is lost; "
+              "hale-env train --resume RUN goes on from that checkpoint)", file=sys.stderr)
+        return 130
 
 
 def _train_rllib(args: argparse.Namespace, argv: list[str]) -> int:
@@ -443,7 +499,12 @@ def _check_outputs(args: argparse.Namespace) -> None:
                 raise ValueError(f"--json {args.json_path} is a folder, not a file")
             _writable_dir(args.json_path.parent, "--json")
     elif args.command == "train":
-        _writable_dir(Path(args.out), "--out")
+        if args.resume is not None:
+            if not args.resume.is_dir():
+                raise FileNotFoundError(f"--resume {args.resume}: no such run folder")
+            _writable_dir(args.resume, "--resume")
+        else:
+            _writable_dir(Path(args.out), "--out")
 
 
 def kernels_cached() -> bool | None:
@@ -489,9 +550,12 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "aggregate":
             return _aggregate(args)
     except (ConfigError, ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, PermissionError,
-            TypeError) as exc:
+            TypeError, OSError) as exc:
         print(f"hale-env {args.command}: {_one_line(exc)}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"hale-env {args.command}: interrupted", file=sys.stderr)
+        return 130
     return 2  # pragma: no cover  (argparse requires a command)
 
 

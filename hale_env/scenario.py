@@ -188,12 +188,43 @@ class ScenarioConfig(StrictModel):
     reward: RewardConfig = Field(default_factory=RewardConfig)
     altitude_min_m: float = Field(12000.0, ge=0.0, le=25000.0)
     altitude_max_m: float = Field(20000.0, ge=0.0, le=25000.0)
+    n_trackers: int = Field(0, ge=0, le=2, description="gimballed star trackers the pointing task "
+                                                       "(hale_env/StarTrack-v0) commands: 0 (the StarNav ids), 1 or 2; "
+                                                       "it sets flight.trackers.n")
+    track_candidates: int = Field(10, ge=1, le=32, description="candidate stars listed per tracker at each decision "
+                                                              "(the pointing task's K: its action is keep or one of K)")
     divergence_m: float = Field(50000.0, gt=0.0, le=2.0e7,
                                 description="terminate when the horizontal error exceeds this; at most half the "
                                             "Earth's circumference (20 000 km), past which no bound is one")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _trackers_from_scenario(cls, data):
+        """``n_trackers`` is the scenario's key for ``flight.trackers.n``: given, it is copied
+        there (a flight.trackers.n that says otherwise is an error naming both)."""
+        if not isinstance(data, dict) or "n_trackers" not in data:
+            return data
+        n = data["n_trackers"]
+        flight = data.get("flight")
+        flight = dict(flight) if isinstance(flight, dict) else ({} if flight is None else flight)
+        if not isinstance(flight, dict):  # a FlightConfig object: checked after validation
+            return data
+        trackers = flight.get("trackers")
+        trackers = dict(trackers) if isinstance(trackers, dict) else ({} if trackers is None else trackers)
+        if not isinstance(trackers, dict):
+            return data
+        if "n" in trackers and trackers["n"] != n:
+            raise ValueError(f"n_trackers = {n!r} but flight.trackers.n = {trackers['n']!r}: give one (n_trackers "
+                             "sets flight.trackers.n)")
+        trackers["n"] = n
+        flight["trackers"] = trackers
+        return {**data, "flight": flight}
+
     @model_validator(mode="after")
     def _check(self):
+        if self.n_trackers != self.flight.trackers.n:
+            raise ValueError(f"n_trackers = {self.n_trackers} but flight.trackers.n = {self.flight.trackers.n}: give "
+                             "one (n_trackers sets flight.trackers.n)")
         steps = self.episode_s / self.decision_interval_s
         if abs(steps - round(steps)) > 1e-9:
             raise ValueError(f"episode_s ({self.episode_s}) must be a whole number of decision_interval_s "

@@ -45,8 +45,23 @@ VECTOR_FLIGHTS, VECTOR_STEPS, VECTOR_EPISODE_S, VECTOR_SEED = 3, 20, 900.0, 5
 FLIGHT_S = 3600.0
 
 
-def scenarios() -> list[str]:
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+def _is_track(env_id: str) -> bool:
+    return env_id == "hale_env/StarTrack-v0"
+
+
+def scenarios(env_id: str | None = None) -> list[str]:
+    """The scenarios of configs/scenarios an id flies: the pointing task's (those with trackers) for
+    hale_env/StarTrack-v0, the others for the StarNav ids; every scenario without an id."""
+    from hale_env.scenario import load_scenario
+
+    names = sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
+    if env_id is None:
+        return names
+    return [n for n in names if (load_scenario(n).n_trackers > 0) == _is_track(env_id)]
+
+
+def vector_scenario(env_id: str) -> str:
+    return "day-track" if _is_track(env_id) else "day-cruise"
 
 
 def _hash_info(h, info: dict) -> None:
@@ -91,9 +106,10 @@ def episode_fingerprint(env_id: str, scenario: str) -> dict:
 
 
 def vector_fingerprint(env_id: str, autoreset_mode: str) -> dict:
-    """Steps of a native vector environment of ``env_id`` on ``day-cruise``."""
+    """Steps of a native vector environment of ``env_id`` on ``day-cruise`` (``day-track`` for the
+    pointing task)."""
     envs = gymnasium.make_vec(env_id, num_envs=VECTOR_FLIGHTS, vectorization_mode="vector_entry_point",
-                              scenario="day-cruise", autoreset_mode=autoreset_mode, episode_s=VECTOR_EPISODE_S)
+                              scenario=vector_scenario(env_id), autoreset_mode=autoreset_mode, episode_s=VECTOR_EPISODE_S)
     rng = np.random.default_rng(ACTION_SEED)
     obs, info = envs.reset(seed=VECTOR_SEED)
     h = hashlib.sha256(obs.tobytes())
@@ -127,7 +143,7 @@ def flight_fingerprint(mode: str, imu: str) -> dict:
 def record_all() -> dict:
     out: dict = {"envs": {}, "vector": {}, "flight": {}}
     for env_id in sorted(ENV_IDS):
-        out["envs"][env_id] = {sc: episode_fingerprint(env_id, sc) for sc in scenarios()}
+        out["envs"][env_id] = {sc: episode_fingerprint(env_id, sc) for sc in scenarios(env_id)}
         out["vector"][env_id] = {mode: vector_fingerprint(env_id, mode) for mode in ("next_step", "same_step")}
     for mode, imu in FLIGHT_CASES:
         out["flight"][f"{mode}/{imu}"] = flight_fingerprint(mode, imu)

@@ -321,7 +321,7 @@ def test_the_predicted_stars_are_what_the_running_sensors_then_see():
 
 @pytest.mark.parametrize("scenario, override, weights", [
     ("paper-night", None, (1.0, 0.0, 0.0)),   # the defaults: position only
-    ("day-cruise", None, (1.0, 0.01, 0.0)),   # the scenario's documented weights (README, day-cruise.yaml)
+    ("day-cruise", None, (1.0, 0.01, 0.0)),   # the scenario's documented weights (docs/environments.md, day-cruise.yaml)
     ("day-cruise", (0.5, 0.02, 3.0), (0.5, 0.02, 3.0)),
 ])
 def test_the_reward_is_minus_the_weighted_navigation_error_of_the_interval(scenario, override, weights):

@@ -83,18 +83,19 @@ def test_a_bad_policy_is_a_clear_error(spec, error, tmp_path):
 
 @pytest.mark.parametrize("env_id", ["hale_env/StarNav-v0", "hale_env/StarNavManoeuvre-v0", "hale_env/StarNavJoint-v0"])
 def test_the_committed_models_fit_their_environments_and_fly_them_within_the_masks(env_id):
-    """Each shipped model (the README's tables) loads on its id / day-cruise as it is now (an
+    """Each shipped model (the tables of docs/results/) loads on its id / day-cruise as it is now (an
     observation or action space that moved, or a scenario that changed, since the training is a
     load error), records the command that made it, and flies within the masks."""
     from pathlib import Path
 
     import gymnasium
 
-    from agents.sb3 import SB3Policy
+    from agents.sb3 import SB3Policy, read_metadata, resolve_model_path
 
     name = env_id.split("/")[1]
     model = Path(__file__).resolve().parents[1] / "agents" / "models" / f"maskable-ppo_{name}_day-cruise.zip"
-    meta = json.loads(model.with_suffix(".json").read_text())
+    assert resolve_model_path(f"builtin:{name}") == resolve_model_path(f"builtin:{env_id}") == model
+    meta = read_metadata(model)  # the model file's own record
     assert meta["env_id"] == env_id and meta["scenario"] == "day-cruise"
     assert meta["total_timesteps"] == int(meta["command"].split("--timesteps ")[1].split()[0])
     assert meta["command"].startswith(f"hale-env train --algo maskable-ppo --env {env_id} --scenario day-cruise")
@@ -122,7 +123,7 @@ def test_the_paired_reference_may_be_any_evaluated_policy_and_must_be_one(tmp_pa
                        reference="greedy")
     assert summary["reference"] == "greedy" and "paired_vs_greedy" in summary["policies"]["fixed"]
     with pytest.raises(ValueError, match="reference policy 'info-greedy' is not among"):
-        evaluate("hale_env/StarNav-v0", "day-cruise", ["fixed"], episodes=1, progress=False, out_dir=tmp_path,
+        evaluate("hale_env/StarNav-v0", "day-cruise", ["fixed"], episodes=1, progress=False, out_dir=tmp_path / "b",
                  overrides={"episode_s": 120.0}, reference="info-greedy")
 
 

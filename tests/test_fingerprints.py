@@ -29,7 +29,7 @@ def test_the_committed_fingerprints_cover_every_registered_id_and_scenario():
             f"fingerprints.json's {group} ids {sorted(COMMITTED[group])} are not the registered ids {sorted(ENV_IDS)}: "
             "an id renamed or bumped needs its fingerprints recorded")
     for env_id in ENV_IDS:
-        assert sorted(COMMITTED["envs"][env_id]) == scenarios(), f"{env_id}: a scenario has no fingerprint"
+        assert sorted(COMMITTED["envs"][env_id]) == scenarios(env_id), f"{env_id}: a scenario has no fingerprint"
     assert sorted(COMMITTED["flight"]) == sorted(f"{m}/{i}" for m, i in FLIGHT_CASES)
 
 
@@ -46,7 +46,7 @@ def test_every_id_version_is_in_its_version_history(env_id):
     assert re.search(rf"\bv{version}\b", history[1]), f"{env_id}: its Version History does not name v{version}"
 
 
-@pytest.mark.parametrize("env_id, scenario", [(e, s) for e in sorted(ENV_IDS) for s in scenarios()])
+@pytest.mark.parametrize("env_id, scenario", [(e, s) for e in sorted(ENV_IDS) for s in scenarios(e)])
 def test_an_environment_flies_as_its_fingerprint_says(env_id, scenario):
     old = COMMITTED["envs"][env_id][scenario]
     new = episode_fingerprint(env_id, scenario)

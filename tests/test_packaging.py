@@ -65,6 +65,8 @@ def test_the_wheel_installs_in_a_fresh_venv_and_runs_from_outside_the_repository
         names = z.namelist()
     for kind in ("scenarios", "imu", "agents", "sensors", "flight"):
         assert any(n.startswith(f"hale_env/configs/{kind}/") and n.endswith(".yaml") for n in names), kind
+    committed = sorted(p.name for p in (REPO / "agents" / "models").glob("*.zip"))
+    assert committed and all(f"agents/models/{name}" in names for name in committed), "the wheel lacks a committed model"
     # a fresh venv: its own site-packages first; the heavy dependencies (numba, torch...) are
     # borrowed from this interpreter's, and the wheel goes in without them (--no-deps)
     env_dir = tmp_path / "venv"
@@ -82,7 +84,7 @@ def test_the_wheel_installs_in_a_fresh_venv_and_runs_from_outside_the_repository
     _run([hale, "reproduce", "fig10", "--out", str(outside / "fig10"), "--no-plot", "--no-progress"], cwd=outside,
          env=env)
     assert (outside / "fig10" / "fig10.json").is_file()
-    _run([hale, "evaluate", "--env", "hale_env/StarNav-v0", "--scenario", "day-cruise", "--policies", "fixed,greedy",
-          "--episodes", "2", "--override", "episode_s=300", "--out", str(outside / "eval"), "--no-plot",
-          "--no-progress"], cwd=outside, env=env)
-    assert (outside / "eval" / "evaluation.json").is_file()
+    _run([hale, "evaluate", "--env", "hale_env/StarNav-v0", "--scenario", "day-cruise", "--policies",
+          "fixed,greedy,ppo=builtin:StarNav-v0", "--episodes", "2", "--override", "episode_s=300", "--out",
+          str(outside / "eval"), "--no-plot", "--no-progress"], cwd=outside, env=env)
+    assert (outside / "eval" / "evaluation.json").is_file()  # the committed model, found in the wheel

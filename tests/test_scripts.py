@@ -1,6 +1,6 @@
 """The scripts in scripts/ run: each answers ``--help`` naming its options, and a tiny case of each
 runs to completion, writes only to the folder it is given, and prints (or writes) what it
-promises. Their full runs are the README's figures; these are their smoke tests."""
+promises. Their full runs are the figures of docs/results/; these are their smoke tests."""
 
 import json
 import os

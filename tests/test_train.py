@@ -21,6 +21,7 @@ import hale_env  # noqa: F401
 from agents.sb3 import (ALGOS, EVAL_SEED_OFFSET, FlattenMultiDiscrete, SB3Policy, algo_class, load_model, make_vec_env,
                         read_metadata)
 from agents.sb3.hyperparameters import load_hyperparameters, validate_hyperparameters
+from agents.sb3.model import MODEL_JSON, model_format
 from agents.sb3.train import TrainConfig, train
 from hale_env.envs.actions import flat_mask, flat_to_multi, multi_to_flat
 from hale_env.cli import TRAIN_ALGOS, build_parser
@@ -124,8 +125,12 @@ def test_a_trained_model_loads_back_and_acts_validly_in_the_environments_space(t
     path = trained[algo]
     run = path.parent
     for name in ("final_model", "best_model"):
-        assert (run / f"{name}.zip").exists() and (run / f"{name}.json").exists(), f"{name} missing in {run}"
-    assert sorted(p.name for p in (run / "checkpoints").glob("*.json")), "checkpoints carry no metadata"
+        assert (run / f"{name}.zip").exists(), f"{name} missing in {run}"
+        assert model_format(run / f"{name}.zip") == "hale", f"{name} is not in hale-env's format"
+    checkpoints = sorted((run / "checkpoints").glob("ckpt_*_steps.zip"))
+    assert checkpoints and all(read_metadata(p)["kind"] == "checkpoint" for p in checkpoints), \
+        "checkpoints carry no metadata"
+    assert not list(run.rglob("*.pkl")) and not list(run.rglob("final_model.json")), "a pickle or a sidecar was written"
     assert (run / "eval" / "evaluations.npz").exists() and list((run.parent / "tb").iterdir())
     meta = read_metadata(path)
     assert meta["algo"] == algo and meta["env_id"] == env_id and meta["timesteps"] >= 200
@@ -224,14 +229,23 @@ def test_an_unknown_algorithm_is_an_error_listing_the_known_ones(tmp_path):
     assert TRAIN_ALGOS == ALGOS, "hale-env train --algo choices differ from agents.sb3.env.ALGOS"
 
 
+def _sb3_zip(trained, algo: str, folder: Path) -> Path:
+    """The trained model of ``algo`` saved the Stable-Baselines3 way (``model.save``: pickles inside)."""
+    path = folder / f"sb3-{algo}.zip"
+    load_model(trained[algo]).save(path)
+    return path
+
+
 def test_a_bad_model_path_is_an_error_naming_it(tmp_path, trained):
     with pytest.raises(FileNotFoundError, match="nowhere/model.zip"):
         load_model(tmp_path / "nowhere" / "model")
     lone = tmp_path / "lone.zip"
-    lone.write_bytes(trained["ppo"].read_bytes())  # a model without its metadata
-    with pytest.raises(FileNotFoundError, match="lone.json"):
-        load_model(lone)
-    assert isinstance(load_model(lone, algo="ppo"), algo_class("ppo"))
+    lone.write_bytes(trained["ppo"].read_bytes())  # a hale-env model holds its metadata: a copy alone loads
+    assert isinstance(load_model(lone), algo_class("ppo")) and read_metadata(lone)["algo"] == "ppo"
+    foreign = _sb3_zip(trained, "ppo", tmp_path)  # a Stable-Baselines3 zip without its metadata beside it
+    with pytest.raises(FileNotFoundError, match="sb3-ppo.json"):
+        load_model(foreign, trust=True)
+    assert isinstance(load_model(foreign, algo="ppo", trust=True), algo_class("ppo"))
 
 
 def test_a_model_of_another_space_is_an_error_saying_which_and_how(trained):
@@ -260,13 +274,20 @@ def test_a_model_is_refused_on_another_id_of_the_same_spaces_naming_both(trained
 def test_a_model_whose_metadata_names_another_algorithm_than_its_zip_is_refused(trained, tmp_path):
     from agents.sb3 import metadata_path
 
-    zip_path = tmp_path / "m.zip"
-    zip_path.write_bytes(trained["ppo"].read_bytes())
-    meta = metadata_path(trained["ppo"]).read_text().replace('"algo": "ppo"', '"algo": "a2c"')
-    assert '"algo": "a2c"' in meta
-    metadata_path(zip_path).write_text(meta)
+    zip_path = _sb3_zip(trained, "ppo", tmp_path)
+    metadata_path(zip_path).write_text(json.dumps({**read_metadata(trained["ppo"]), "algo": "a2c"}))
     with pytest.raises(ValueError, match="holds a ppo model, but its metadata .* says 'a2c'"):
-        load_model(zip_path)
+        load_model(zip_path, trust=True)
+
+
+def with_metadata(src: Path, dest: Path, meta: dict) -> Path:
+    """A copy of the hale-env model file ``src`` whose JSON is ``meta``."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as z, zipfile.ZipFile(dest, "w") as out:
+        for name in z.namelist():
+            out.writestr(name, json.dumps(meta) if name == MODEL_JSON else z.read(name))
+    return dest
 
 
 def test_a_model_whose_scenario_has_changed_since_training_is_refused(trained, tmp_path):
@@ -284,8 +305,7 @@ def test_a_model_whose_scenario_has_changed_since_training_is_refused(trained, t
             ("old", lambda m: m.pop("scenario_config"), "records no scenario configuration")):
         m = json.loads(json.dumps(meta))
         change(m)
-        (tmp_path / f"{name}.zip").write_bytes(src.read_bytes())
-        (tmp_path / f"{name}.json").write_text(json.dumps(m))
+        with_metadata(src, tmp_path / f"{name}.zip", m)
         with pytest.raises(ValueError, match=says):
             SB3Policy.load(tmp_path / f"{name}.zip", env)
 
@@ -380,7 +400,7 @@ def test_cli_train_runs_and_reports_a_bad_override_cleanly(tmp_path, capsys):
     assert cli_main([*common, "--override", "episode_s=600"]) == 0
     out = capsys.readouterr().out
     assert "timesteps/s" in out and "final model:" in out
-    meta = json.loads((tmp_path / "a2c_StarNav-v0_day-cruise_seed0" / "final_model.json").read_text())
+    meta = read_metadata(tmp_path / "a2c_StarNav-v0_day-cruise_seed0" / "final_model.zip")
     assert meta["argv"][:2] == ["hale-env", "train"] and "--no-progress" in meta["argv"]
     assert cli_main([*common, "--override", "episode_z=600"]) == 2
     assert "episode_z" in capsys.readouterr().err

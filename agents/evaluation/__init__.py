@@ -8,6 +8,7 @@
   statistics;
 * :func:`evaluate`: every policy's rollout on the same held-out seeds, their summary, and the
   report (:mod:`~agents.evaluation.report`: tables, plots, JSON and CSV);
+* :mod:`~agents.evaluation.journal`: the episodes of a run as they end, what ``--resume`` reads back;
 * :mod:`~agents.evaluation.aggregate`: several tasks pooled with rliable.
 
 For example::
@@ -22,10 +23,10 @@ This module only hands the names on.
 """
 
 from .episode import METRICS, EpisodeResult, run_episode
-from .harness import DEFAULT_SEED, build_name, build_policy, evaluate, rollout
+from .harness import DEFAULT_SEED, OutputError, build_name, build_policy, evaluate, rollout
 from .report import METRIC_LABELS, format_summary, write_report
 from .stats import BOOTSTRAP, IQM_METRICS, bootstrap_ci, iqm_ci, paired_comparison, seeded_interval_estimates, summarise
 
-__all__ = ["BOOTSTRAP", "DEFAULT_SEED", "IQM_METRICS", "METRICS", "METRIC_LABELS", "EpisodeResult", "bootstrap_ci",
+__all__ = ["BOOTSTRAP", "DEFAULT_SEED", "OutputError", "IQM_METRICS", "METRICS", "METRIC_LABELS", "EpisodeResult", "bootstrap_ci",
            "build_name", "build_policy", "evaluate", "format_summary", "iqm_ci", "paired_comparison", "rollout",
            "run_episode", "seeded_interval_estimates", "summarise", "write_report"]

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..common import atomic_write
 from .stats import seeded_interval_estimates
 
 # the metrics whose normalised score is 1 - value / mean(baseline): one sign throughout, so the
@@ -174,6 +175,15 @@ def format_aggregate(summary: dict) -> str:
             f"{summary['reps']} resamples (rliable)\n" + format_table(header, rows))
 
 
+def _save_png(fig, path: Path, **kwargs) -> None:
+    """A figure's PNG written whole or not at all."""
+    import io
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=100, format="png", **kwargs)
+    atomic_write(path, buffer.getvalue())
+
+
 def plot_aggregate(summary: dict, path_intervals: Path, path_profile: Path) -> None:
     """rliable's interval-estimate plot and its performance profile of the pooled scores."""
     from rliable import plot_utils
@@ -190,7 +200,7 @@ def plot_aggregate(summary: dict, path_intervals: Path, path_profile: Path) -> N
     fig, axes = plot_utils.plot_interval_estimates(point, ci, metric_names=list(AGGREGATES), algorithms=names,
                                                    colors=colors, xlabel="normalised score", subfigure_width=3.4,
                                                    row_height=0.45)
-    fig.savefig(path_intervals, dpi=100, bbox_inches="tight")
+    _save_png(fig, path_intervals, bbox_inches="tight")
     plt.close(fig)
     every = np.concatenate([s.ravel() for s in scores.values()])
     taus = np.linspace(float(np.percentile(every, 1)), float(np.percentile(every, 99)), 101)
@@ -203,7 +213,7 @@ def plot_aggregate(summary: dict, path_intervals: Path, path_profile: Path) -> N
                                          legendsize="medium", labelsize="medium", ticklabelsize="medium")
     ax.set_title(f"performance profile over {len(summary['tasks'])} tasks (95 % stratified bootstrap band)")
     fig.tight_layout()
-    fig.savefig(path_profile, dpi=100)
+    _save_png(fig, path_profile)
     plt.close(fig)
 
 
@@ -217,7 +227,7 @@ def run(task_specs: list[str], policies: list[str] | None = None, metric: str = 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     jp = out_dir / "aggregate.json"
-    jp.write_text(json.dumps({k: v for k, v in summary.items() if not k.startswith("_")}, indent=2) + "\n")
+    atomic_write(jp, json.dumps({k: v for k, v in summary.items() if not k.startswith("_")}, indent=2) + "\n")
     print(f"wrote {jp}")
     if make_plots:
         p1, p2 = out_dir / "aggregate_intervals.png", out_dir / "aggregate_profile.png"

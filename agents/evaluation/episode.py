@@ -8,11 +8,15 @@ kept the constraint), the sensor-hours run and the stars seen per update; beside
 the episode ended by termination and its number of decisions. :class:`EpisodeRecorder` builds
 them from the steps' rewards and infos, so that an episode flown alone (:func:`run_episode`) and
 one flown as a row of a vector environment (:func:`agents.evaluation.harness.rollout`) are
-recorded alike.
+recorded alike. Each record also carries the wall time its policy took to decide
+(``decision_s``, the sum over the episode's calls of ``policy.predict``; a vector environment's
+call, deciding for every live row at once, shared equally between them), of which the
+evaluation reports the mean per decision.
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -28,13 +32,15 @@ STEP_INFO = ("time_s", "horizontal_error_m", "mean_horizontal_error_m", "attitud
 @dataclass
 class EpisodeResult:
     """One policy's episode from one seed: its :data:`METRICS` (and ``terminated``, ``steps``),
-    the decisions' times (h) and the horizontal position error at each (m)."""
+    the decisions' times (h), the horizontal position error at each (m) and the wall time the
+    policy took over its decisions (s; None when not measured)."""
 
     policy: str
     seed: int
     metrics: dict
     t_h: np.ndarray
     error_m: np.ndarray
+    decision_s: float | None = None
 
 
 class EpisodeRecorder:
@@ -50,6 +56,7 @@ class EpisodeRecorder:
         self.route: list[float] = []
         self.power: list[float] = []
         self.stars: list[float] = []
+        self.decision_s = 0.0
 
     def step(self, reward: float, info: Mapping[str, Any]) -> None:
         """One decision's reward and info (the keys :data:`STEP_INFO`)."""
@@ -83,10 +90,11 @@ class EpisodeRecorder:
         return metrics, np.asarray(self.t), np.asarray(self.err)
 
 
-def run_episode(env, policy, seed: int) -> tuple[dict, np.ndarray, np.ndarray]:
+def run_episode(env, policy, seed: int, timing: list | None = None) -> tuple[dict, np.ndarray, np.ndarray]:
     """One episode of ``policy`` from ``env.reset(seed=seed)``: (metrics, decision times in h,
     horizontal errors in m). A policy with ``reset_episode`` (the random one) is reset to this
-    seed first, so an episode depends on its seed alone."""
+    seed first, so an episode depends on its seed alone. ``timing``: a list given gets the wall
+    time (s) of the episode's calls of ``policy.predict`` appended."""
     if hasattr(policy, "reset_episode"):
         policy.reset_episode(seed)
     obs, _ = env.reset(seed=seed)
@@ -95,11 +103,15 @@ def run_episode(env, policy, seed: int) -> tuple[dict, np.ndarray, np.ndarray]:
     done = False
     while not done:
         mask = env.unwrapped.action_masks()
+        t0 = time.perf_counter()
         action, state = policy.predict(obs, state=state, episode_start=start, deterministic=True, action_masks=mask)
+        record.decision_s += time.perf_counter() - t0
         start = False
         obs, reward, terminated, truncated, info = env.step(action)
         done = terminated or truncated
         record.step(reward, info)
+    if timing is not None:
+        timing.append(record.decision_s)
     return record.result(terminated)
 
 

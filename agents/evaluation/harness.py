@@ -13,12 +13,23 @@ on the seeds START .. START+N-1 (default START = 100000, never a training seed: 
 (:func:`agents.evaluation.stats.summarise`: each metric's mean with a 95 % bootstrap interval,
 percentile, 10 000 resamples of the episodes, and, since all policies fly the same seeds, the
 paired difference from the reference with its own bootstrap interval,
-:func:`agents.evaluation.stats.paired_comparison`) and the report (the tables printed, the
-JSON, the CSV and the plots, :mod:`agents.evaluation.report`).
+:func:`agents.evaluation.stats.paired_comparison`; each policy's mean wall time per decision) and
+the report (the tables printed, the JSON, the CSV and the plots, :mod:`agents.evaluation.report`).
+
+Nothing flown is lost: every episode goes to the run's journal ``OUT/evaluation.episodes.jsonl``
+as it ends (:mod:`agents.evaluation.journal`), and ``resume=True`` (``--resume``) reads the
+episodes written back instead of flying them again and flies the rest, giving the report the uncut
+run gives (the CSV byte for byte; the JSON but its wall times). Every output path is checked
+before any episode (its folder made and written to); an ``OUT`` holding another evaluation's
+files is refused unless ``force=True`` (``--force``), which removes them first, so that a run cut
+short never leaves a previous run's plots or JSON beside its own. A model file whose loading would
+unpickle (a Stable-Baselines3 zip, an RLlib checkpoint) is refused unless ``trust_model=True``.
 """
 
 from __future__ import annotations
 
+import os
+import tempfile
 import time
 from pathlib import Path
 from typing import Callable, Iterable
@@ -32,19 +43,22 @@ import hale_env  # noqa: F401  (registers the ids)
 
 from ..policies import make_policy, unlabelled
 from .episode import STEP_INFO, EpisodeRecorder, EpisodeResult, run_episode
-from .report import format_summary, write_report
+from .journal import Journal, journal_path, read_journal
+from .report import format_summary, report_paths, write_report
 from .stats import summarise
 
 DEFAULT_SEED = 100_000
 RAY_CHUNK = 5  # episodes per Ray task: one environment and one policy built per task
 
 
-def build_policy(spec, env):
+def build_policy(spec, env, trust_model: bool = False):
     """A policy from its spec: fixed, greedy, random (with :options; LABEL=NAME:options reports
     a variant under a name of its own, ``plan5=info-greedy:horizon=5``), NAME=PATH for a saved model
-    (an SB3 ``PATH.zip``; ``rllib=PATH``, or any NAME with a folder PATH, for an RLlib checkpoint's
-    run folder, :class:`agents.rllib.RLlibPolicy`, needing the [rllib] extra), or a (name, factory)
-    pair whose factory(env) builds a policy of your own."""
+    (a hale-env model ``PATH.zip``, or ``builtin:ID`` for the committed model of an id; ``rllib=PATH``,
+    or any NAME with a folder PATH, for an RLlib checkpoint's run folder,
+    :class:`agents.rllib.RLlibPolicy`, needing the [rllib] extra), or a (name, factory) pair whose
+    factory(env) builds a policy of your own. ``trust_model``: load a model whose loading unpickles
+    (a Stable-Baselines3 zip, an RLlib checkpoint), which runs any code the file holds."""
     name = build_name(spec)
     if not isinstance(spec, str):
         return name, spec[1](env)
@@ -52,13 +66,13 @@ def build_policy(spec, env):
         return name, make_policy(spec, env)
     if "=" in spec.split(":", 1)[0]:  # NAME=PATH (options of a hand-written policy follow a colon)
         path = spec.split("=", 1)[1]
-        if name == "rllib" or Path(path).is_dir():
+        if name == "rllib" or (not path.startswith("builtin:") and Path(path).is_dir()):
             from ..rllib import RLlibPolicy
 
-            return name, RLlibPolicy.load(path, env)
+            return name, RLlibPolicy.load(path, env, trust=trust_model)
         from ..sb3.policy import SB3Policy
 
-        return name, SB3Policy.load(path, env)
+        return name, SB3Policy.load(path, env, trust=trust_model)
     return name, make_policy(spec, env)
 
 
@@ -108,8 +122,9 @@ def rollout(policy, env, seeds: Iterable[int], name: str | None = None,
         return _vector_rollout(policy, env, seeds, name, on_episode)
     out = []
     for s in seeds:
-        metrics, t, err = run_episode(env, policy, s)
-        out.append(EpisodeResult(name, s, metrics, t, err))
+        timing: list[float] = []
+        metrics, t, err = run_episode(env, policy, s, timing)
+        out.append(EpisodeResult(name, s, metrics, t, err, timing[0]))
         if on_episode is not None:
             on_episode(out[-1])
     return out
@@ -151,16 +166,19 @@ def _vector_rollout(policy, env: VectorEnv, seeds: list[int], name: str, on_epis
         state, start = None, np.ones(n, dtype=bool)
         while live.any():
             masks = np.where(live[:, None], _vector_masks(env), True)
+            t0 = time.perf_counter()
             actions, state = policy.predict(obs, state=state, episode_start=start, deterministic=True,
                                             action_masks=masks)
+            share = (time.perf_counter() - t0) / int(live.sum())  # one call decided for every live row
             start = np.zeros(n, dtype=bool)
             obs, rewards, terminated, truncated, infos = env.step(actions)
             for i in np.flatnonzero(live):
+                records[i].decision_s += share
                 records[i].step(float(rewards[i]), _row_info(infos, i))
                 if terminated[i] or truncated[i]:
                     live[i] = False
                     metrics, t, err = records[i].result(bool(terminated[i]))
-                    done[k + i] = EpisodeResult(name, batch[i], metrics, t, err)
+                    done[k + i] = EpisodeResult(name, batch[i], metrics, t, err, records[i].decision_s)
                     if on_episode is not None:
                         on_episode(done[k + i])
     return [done[j] for j in range(len(seeds))]
@@ -170,71 +188,172 @@ RAY_CHUNK = 5  # episodes per Ray task: one environment and one policy built per
 
 
 def _episodes_task(job):
-    """A Ray task: ``(env_id, scenario, overrides, spec, seeds)`` -> the seeds' records, as
-    :func:`rollout` gives them (this module's import of hale_env registers the ids in the worker)."""
-    env_id, scenario, overrides, spec, seeds = job
+    """A Ray task: ``(env_id, scenario, overrides, spec, seeds, trust_model)`` -> the seeds'
+    records, as :func:`rollout` gives them (this module's import of hale_env registers the ids in
+    the worker)."""
+    env_id, scenario, overrides, spec, seeds, trust_model = job
     env = gymnasium.make(env_id, scenario=scenario, **overrides)
-    name, policy = build_policy(spec, env)
+    name, policy = build_policy(spec, env, trust_model)
     out = rollout(policy, env, seeds, name=name)
     env.close()
     return out
 
 
+class OutputError(OSError):
+    """An output that cannot be written (a full disk, a read-only folder): one line naming the file
+    and the cause, and what was kept."""
+
+
+def _probe_folder(folder: Path, what: str) -> None:
+    """Make ``folder`` and write a file in it now, before any episode: a folder that cannot be
+    made or written in is an OutputError naming it."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".hale-env-probe.")
+        os.close(fd)
+        os.unlink(probe)
+    except FileExistsError:
+        raise OutputError(f"{what} {folder}: a file of that name is in the way, not a folder") from None
+    except OSError as exc:
+        raise OutputError(f"{what} {folder} cannot be written in: {exc.strerror or exc}") from None
+
+
+def _run_identity(env_id, scenario, overrides, seed, episodes, policies) -> dict:
+    import hale_env as _hale
+
+    return {"env_id": env_id, "scenario": str(scenario), "overrides": overrides, "seed_start": seed,
+            "episodes": episodes, "policy_specs": [p if isinstance(p, str) else str(p[0]) for p in policies],
+            "hale_env": _hale.__version__}
+
+
+def _same_run(recorded: dict, identity: dict) -> list[str]:
+    """The keys at which a journal's run differs from this one (its version aside)."""
+    return [k for k in identity if k != "hale_env" and recorded.get(k) != identity[k]]
+
+
 def evaluate(env_id: str, scenario: str, policies: list, episodes: int = 30, seed: int = DEFAULT_SEED,
              overrides: dict | None = None, progress: bool = True, out_dir: str | Path = "results",
              json_path: str | Path | None = None, csv_path: str | Path | None = None, make_plots: bool = True,
-             ray: bool = False, ray_address: str | None = None, reference: str | None = None) -> dict:
+             ray: bool = False, ray_address: str | None = None, reference: str | None = None,
+             resume: bool = False, force: bool = False, trust_model: bool = False) -> dict:
     """Run every policy on the same seeds (:func:`rollout`), summarise them
     (:func:`agents.evaluation.stats.summarise`), print the tables and write the JSON, the CSV
     and the plots (:func:`agents.evaluation.report.write_report`); return the summary.
 
+    Every episode goes to the journal ``OUT/evaluation.episodes.jsonl`` as it ends; ``resume``:
+    the episodes a journal of this same run holds are read back, not flown again. An ``out_dir``
+    holding another evaluation's files is a FileExistsError unless ``force`` (they are then
+    removed before any episode) or ``resume``. Every output folder is made and written to first:
+    one that cannot be is an :class:`OutputError`, as is a write failing later (a full disk), the
+    episodes written so far kept in the journal. ``trust_model``: load model files whose loading
+    unpickles (Stable-Baselines3 zips, RLlib checkpoints).
+
     ``ray=True``: the episodes run as Ray tasks (:mod:`hale_env.distributed`; a local Ray, or the
-    cluster at ``ray_address``), :data:`RAY_CHUNK` episodes of one policy per task; the numbers
-    are the local run's, bit for bit. ``reference``: the policy the paired differences are taken
-    from (default the fixed schedule, when it is evaluated; the best heuristic, say, to test a
-    learned agent against it)."""
+    cluster at ``ray_address``), :data:`RAY_CHUNK` episodes of one policy per task, journaled as
+    the run's tasks come back; the numbers are the local run's, bit for bit. ``reference``: the
+    policy the paired differences are taken from (default the fixed schedule, when it is evaluated;
+    the best heuristic, say, to test a learned agent against it)."""
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
     if not policies:
         raise ValueError("no policies given")
+    if resume and force:
+        raise ValueError("resume continues the run in out_dir, force replaces it: give one of them")
     overrides = overrides or {}
-    results: list[EpisodeResult] = []
+    out_dir = Path(out_dir)
+    paths = report_paths(out_dir, json_path, csv_path)
+    journal_file = journal_path(out_dir)
+    # every output checked before any work: the folders made and written to
+    for what, folder in (("--out", out_dir), ("--json's folder", paths["json"].parent),
+                         ("--csv's folder", paths["csv"].parent)):
+        _probe_folder(folder, what)
+    for what, key in (("--json", "json"), ("--csv", "csv")):
+        if paths[key].is_dir():
+            raise OutputError(f"{what} {paths[key]} is a folder, not a file")
+    identity = _run_identity(env_id, scenario, overrides, seed, episodes, policies)
+    recorded, kept, whole = read_journal(journal_file)
+    present = [p for p in [*paths.values(), journal_file] if p.exists()]
+    if resume:
+        if recorded is None:
+            raise FileNotFoundError(f"--resume: no journal {journal_file} of an evaluation to continue")
+        differ = _same_run(recorded, identity)
+        if differ:
+            raise ValueError(f"--resume: the journal {journal_file} is of another run (its "
+                             f"{', '.join(f'{k}={recorded.get(k)!r}' for k in differ)}); resume with the same "
+                             f"arguments, or give --force to replace it")
+    elif present:
+        if not force:
+            raise FileExistsError(f"{out_dir} holds the files of another evaluation ({', '.join(p.name for p in present)}): "
+                                  f"give --force to replace them, --resume to continue that run, or another --out")
+        for p in present:
+            p.unlink()
+        kept, whole = [], 0
     t0 = time.perf_counter()
     built = []
     for spec in policies:  # build every policy first, so a bad path fails before any episode runs
         env = gymnasium.make(env_id, scenario=scenario, **overrides)
-        name, policy = build_policy(spec, env)
+        name, policy = build_policy(spec, env, trust_model)
         built.append((name, policy, env))
     names = [b[0] for b in built]
     if len(set(names)) != len(names):
         raise ValueError(f"policy names must differ, got {names}")
     if reference is not None and reference not in names:
         raise ValueError(f"the reference policy {reference!r} is not among the policies {names}")
-    bar = tqdm(total=len(built) * episodes, disable=not progress, desc="evaluating (episodes)")
-    if ray or ray_address is not None:
-        from hale_env.distributed import ray_map
+    wanted = set(range(seed, seed + episodes))
+    have = {(r.policy, r.seed): r for r in kept if r.policy in names and r.seed in wanted}
+    todo = {name: [s for s in range(seed, seed + episodes) if (name, s) not in have] for name in names}
+    bar = tqdm(total=len(built) * episodes, initial=len(have), disable=not progress, desc="evaluating (episodes)")
+    try:
+        journal = Journal(journal_file, identity, keep_bytes=whole if resume else 0)
+    except OSError as exc:
+        raise OutputError(f"cannot write the journal {journal_file}: {exc.strerror or exc}") from None
 
-        for *_, env in built:
-            env.close()
-        jobs = [(env_id, scenario, overrides, spec, list(range(seed + k, min(seed + k + RAY_CHUNK, seed + episodes))))
-                for spec in policies for k in range(0, episodes, RAY_CHUNK)]
-        chunks = ray_map(_episodes_task, jobs, address=ray_address, progress=bar, weights=[len(j[4]) for j in jobs])
-        for chunk in chunks:
-            results += chunk
-    else:
-        for name, policy, env in built:
-            results += rollout(policy, env, range(seed, seed + episodes), name=name,
-                               on_episode=lambda _: bar.update())
-            env.close()
-    bar.close()
+    def keep(record: EpisodeResult) -> None:
+        try:
+            journal.append(record)
+        except OSError as exc:
+            raise OutputError(f"cannot write the journal {journal_file}: {exc.strerror or exc}; the "
+                              f"{len(have)} episodes before are kept in it (continue with --resume)") from None
+        have[(record.policy, record.seed)] = record
+        bar.update()
+
+    try:
+        if ray or ray_address is not None:
+            from hale_env.distributed import ray_map
+
+            for *_, env in built:
+                env.close()
+            jobs = [(env_id, scenario, overrides, spec, todo[name][k:k + RAY_CHUNK], trust_model)
+                    for spec, name in zip(policies, names) for k in range(0, len(todo[name]), RAY_CHUNK)]
+            if jobs:
+                chunks = ray_map(_episodes_task, jobs, address=ray_address, progress=None,
+                                 weights=[len(j[4]) for j in jobs])
+                for chunk in chunks:
+                    for record in chunk:
+                        keep(record)
+        else:
+            for name, policy, env in built:
+                if todo[name]:
+                    rollout(policy, env, todo[name], name=name, on_episode=keep)
+                env.close()
+    finally:
+        journal.close()
+        bar.close()
+    results = [have[(name, s)] for name in names for s in range(seed, seed + episodes)]
     summary = summarise(results, reference=reference or "fixed")
     summary.update({"env_id": env_id, "scenario": scenario, "episodes": episodes, "seed_start": seed,
-                    "policy_specs": [p if isinstance(p, str) else p[0] for p in policies], "seconds": time.perf_counter() - t0})
+                    "policy_specs": identity["policy_specs"], "seconds": time.perf_counter() - t0})
+    if resume:
+        summary["resumed_episodes"] = len(results) - sum(len(v) for v in todo.values())
     print(f"{env_id} on {scenario}, {episodes} episodes, seeds {seed}..{seed + episodes - 1} "
           f"({summary['seconds']:.0f} s)")
     print(format_summary(summary))
-    write_report(summary, results, out_dir, json_path, csv_path, make_plots)
+    try:
+        write_report(summary, results, out_dir, json_path, csv_path, make_plots)
+    except OSError as exc:
+        raise OutputError(f"cannot write the report ({exc.filename or out_dir}): {exc.strerror or exc}; every "
+                          f"episode is kept in {journal_file} (write the report again with --resume)") from None
     return summary
 
 
-__all__ = ["DEFAULT_SEED", "RAY_CHUNK", "build_name", "build_policy", "evaluate", "rollout"]
+__all__ = ["DEFAULT_SEED", "RAY_CHUNK", "OutputError", "build_name", "build_policy", "evaluate", "rollout"]

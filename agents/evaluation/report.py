@@ -2,16 +2,21 @@
 95 % bootstrap interval, the interquartile means, the paired differences from the reference),
 the plots (:func:`plot`: the position error against time and each metric's box plot;
 :func:`plot_profile`: the performance profile) and the files (:func:`write_report`: the
-summary's JSON, one CSV row per episode, the plots).
+summary's JSON, one CSV row per episode, the plots), each written atomically (a temporary file
+beside it, then a rename: a run cut short, or a full disk, leaves the old file or the new one,
+never a truncated one).
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import json
 from pathlib import Path
 
 import numpy as np
+
+from ..common import atomic_open, atomic_write
 
 from .episode import METRICS, EpisodeResult
 from .stats import IQM_METRICS, seeded_interval_estimates
@@ -35,6 +40,11 @@ def format_summary(summary: dict) -> str:
             row.append(f"{e[m]:.4g} [{lo:.4g}, {hi:.4g}]")
         rows.append(row)
     lines = ["mean [95 % bootstrap interval] over episodes", format_table(header, rows)]
+    timed = {n: e.get("mean_decision_time_s") for n, e in summary["policies"].items()}
+    if any(v is not None for v in timed.values()):
+        lines += ["", "mean wall time per decision (policy.predict)",
+                  format_table(["policy", "s/decision"],
+                               [[n, "-" if v is None else f"{v:.3g}"] for n, v in timed.items()])]
     iqm_rows = [[name] + [f"{e['iqm'][m]['value']:.4g} [{e['iqm'][m]['ci95'][0]:.4g}, {e['iqm'][m]['ci95'][1]:.4g}]"
                           for m in IQM_METRICS] for name, e in summary["policies"].items() if "iqm" in e]
     if iqm_rows:
@@ -84,8 +94,15 @@ def plot_profile(results: list[EpisodeResult], path: Path, metric: str = "mean_p
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    _save_figure(fig, path)
     plt.close(fig)
+
+
+def _save_figure(fig, path: Path) -> None:
+    """A figure's PNG written whole or not at all."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=100, format="png")
+    atomic_write(path, buffer.getvalue())
 
 
 def plot(results: list[EpisodeResult], path_time: Path, path_box: Path) -> None:
@@ -108,7 +125,7 @@ def plot(results: list[EpisodeResult], path_time: Path, path_box: Path) -> None:
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     fig.tight_layout()
-    fig.savefig(path_time, dpi=100)
+    _save_figure(fig, path_time)
     plt.close(fig)
 
     fig, axes = plt.subplots(1, len(METRICS), figsize=(3.2 * len(METRICS), 4))
@@ -119,32 +136,49 @@ def plot(results: list[EpisodeResult], path_time: Path, path_box: Path) -> None:
         ax.tick_params(axis="x", rotation=45)
         ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path_box, dpi=100)
+    _save_figure(fig, path_box)
     plt.close(fig)
+
+
+def report_paths(out_dir: str | Path = "results", json_path: str | Path | None = None,
+                 csv_path: str | Path | None = None) -> dict[str, Path]:
+    """The files an evaluation writes: ``json``, ``csv`` and the three plots."""
+    out_dir = Path(out_dir)
+    return {"json": Path(json_path) if json_path else out_dir / "evaluation.json",
+            "csv": Path(csv_path) if csv_path else out_dir / "evaluation.csv",
+            "time": out_dir / "evaluation_time.png", "box": out_dir / "evaluation_box.png",
+            "profile": out_dir / "evaluation_profile.png"}
+
+
+def csv_text(results: list[EpisodeResult]) -> str:
+    """The episodes' CSV: a row per policy and episode, the metrics in :data:`METRICS` order, then
+    ``terminated`` and ``steps``."""
+    buffer = io.StringIO(newline="")
+    w = csv.writer(buffer)
+    w.writerow(["policy", "seed", *METRICS, "terminated", "steps"])
+    for r in results:
+        w.writerow([r.policy, r.seed, *(r.metrics[m] for m in METRICS), r.metrics["terminated"], r.metrics["steps"]])
+    return buffer.getvalue()
 
 
 def write_report(summary: dict, results: list[EpisodeResult], out_dir: str | Path = "results",
                  json_path: str | Path | None = None, csv_path: str | Path | None = None,
                  make_plots: bool = True) -> list[Path]:
-    """Write the summary's JSON (default ``OUT/evaluation.json``), the episodes' CSV (default
-    ``OUT/evaluation.csv``: a row per policy and episode, the metrics in :data:`METRICS` order,
-    then ``terminated`` and ``steps``) and, with ``make_plots``, the three plots; print and
-    return the paths written."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    jp = Path(json_path) if json_path else out_dir / "evaluation.json"
+    """Write the summary's JSON (default ``OUT/evaluation.json``; non-finite numbers refused), the
+    episodes' CSV (default ``OUT/evaluation.csv``, :func:`csv_text`) and, with ``make_plots``,
+    the three plots, each atomically; print and return the paths written."""
+    paths = report_paths(out_dir, json_path, csv_path)
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    jp, cp = paths["json"], paths["csv"]
     jp.parent.mkdir(parents=True, exist_ok=True)
-    jp.write_text(json.dumps(summary, indent=2) + "\n")
-    cp = Path(csv_path) if csv_path else out_dir / "evaluation.csv"
-    with cp.open("w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(["policy", "seed", *METRICS, "terminated", "steps"])
-        for r in results:
-            w.writerow([r.policy, r.seed, *(r.metrics[m] for m in METRICS), r.metrics["terminated"], r.metrics["steps"]])
+    cp.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(jp, json.dumps(summary, indent=2, allow_nan=False) + "\n")
+    with atomic_open(cp, "w", newline="") as fh:
+        fh.write(csv_text(results))
     print(f"wrote {jp}\nwrote {cp}")
     written = [jp, cp]
     if make_plots:
-        p1, p2, p3 = out_dir / "evaluation_time.png", out_dir / "evaluation_box.png", out_dir / "evaluation_profile.png"
+        p1, p2, p3 = paths["time"], paths["box"], paths["profile"]
         plot(results, p1, p2)
         plot_profile(results, p3)
         print(f"wrote {p1}\nwrote {p2}\nwrote {p3}")
@@ -152,4 +186,4 @@ def write_report(summary: dict, results: list[EpisodeResult], out_dir: str | Pat
     return written
 
 
-__all__ = ["METRIC_LABELS", "format_summary", "plot", "plot_profile", "write_report"]
+__all__ = ["METRIC_LABELS", "csv_text", "format_summary", "plot", "plot_profile", "report_paths", "write_report"]

@@ -80,7 +80,9 @@ def paired_comparison(results: Sequence[EpisodeResult], reference: Sequence[Epis
 
 def summarise(results: list[EpisodeResult], reference: str = "fixed", seed: int = 0) -> dict:
     """Per policy of ``results``: its episodes and seeds, each metric's mean and 95 % bootstrap
-    interval, the IQM of :data:`IQM_METRICS` with theirs, the episodes that terminated and, when
+    interval, the IQM of :data:`IQM_METRICS` with theirs, the episodes that terminated, the mean
+    wall time of a decision (``mean_decision_time_s``: the policy's ``predict`` time over all its
+    decisions, None when the records carry none) and, when
     ``reference`` is among the policies, the paired differences from it on the seeds both flew
     (:func:`paired_comparison`) and the mean position error relative to it; every interval drawn
     from one Generator seeded ``seed``, in that order, so the same results give the same summary."""
@@ -100,6 +102,11 @@ def summarise(results: list[EpisodeResult], reference: str = "fixed", seed: int 
             iqm, lo, hi = iqm_ci([r.metrics[m] for r in eps], rng)
             entry["iqm"][m] = {"value": iqm, "ci95": [lo, hi]}
         entry["terminated_episodes"] = int(sum(r.metrics["terminated"] for r in eps))
+        timed = [r for r in eps if r.decision_s is not None]
+        steps = sum(int(r.metrics["steps"]) for r in timed)
+        # the wall time of policy.predict per decision, over every decision of the run (None: not measured)
+        entry["mean_decision_time_s"] = (sum(r.decision_s for r in timed) / steps
+                                         if timed and len(timed) == len(eps) and steps else None)
         if reference in by and name != reference:
             ref = {r.seed: r for r in by[reference]}
             common = [r for r in eps if r.seed in ref]  # the seeds both flew

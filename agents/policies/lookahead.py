@@ -63,7 +63,12 @@ class LookaheadPolicy:
         self.unwrapped = env.unwrapped
         self.horizon = horizon
         self.corridor = bool(corridor)
-        self.continuation = GreedySkyPolicy(env)
+        if hasattr(getattr(self.unwrapped, "core", None), "track_actions"):  # the pointing task: its greedy rule
+            from .pointing import TrackGreedyPolicy
+
+            self.continuation = TrackGreedyPolicy(env)
+        else:
+            self.continuation = GreedySkyPolicy(env)
         space = env.action_space
         if isinstance(space, spaces.Discrete):
             self._candidates = [(int(a),) for a in range(space.n)]
@@ -76,7 +81,7 @@ class LookaheadPolicy:
         """``mask`` without the manoeuvres :func:`corridor_allowed` rules out now (the manoeuvre
         part of the family's mask: all of it for the manoeuvre family, the second part for the
         joint one; the sensor family has none)."""
-        family = self.unwrapped.action_family
+        family = getattr(self.unwrapped, "action_family", None)
         if family == "manoeuvre":
             return corridor_allowed(self.env, mask)
         if family == "joint":

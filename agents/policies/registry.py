@@ -42,6 +42,16 @@ HAND_WRITTEN: dict[str, tuple[str, dict[str, tuple[str, Callable[[str], Any]]]]]
                     {"horizon": ("horizon", int), "continuation": ("continuation", str)}),
 }
 
+# the pointing task's (hale_env/StarTrack-v0) policies under the same names: make_policy takes
+# this table for an environment of that id (agents/policies/pointing.py)
+TRACK_POLICIES: dict[str, tuple[str, dict[str, tuple[str, Callable[[str], Any]]]]] = {
+    "fixed": ("agents.policies.pointing:TrackFixedPolicy", {"dwell": ("dwell", int)}),
+    "greedy": ("agents.policies.pointing:TrackGreedyPolicy", {}),
+    "planner": ("agents.policies.pointing:TrackPlannerPolicy", {"depth": ("depth", int), "beam": ("beam", int)}),
+    "lookahead": ("agents.policies.lookahead:LookaheadPolicy",
+                  {"horizon": ("horizon", int), "futures": ("futures", int)}),
+}
+
 # name -> loader(env, arg), or its entry point "module:function", for specs "NAME=ARG" (e.g. a
 # learned model "ppo=PATH"), see register_loader
 LOADERS: dict[str, Callable[[Any, str], Any] | str] = {}
@@ -139,9 +149,12 @@ def make_policy(spec: str, env):
             raise TypeError(f"the loader of {head!r} returned {policy!r}, not a policy with predict()")
         return policy
     name, _, options = spec.partition(":")
-    if name not in HAND_WRITTEN:
-        raise ValueError(f"unknown policy {name!r}; known: {', '.join(known_policies())}")
-    entry_point, keys = HAND_WRITTEN[name]
+    table = TRACK_POLICIES if hasattr(getattr(env.unwrapped, "core", None), "track_actions") else HAND_WRITTEN
+    if name not in table:
+        known = sorted(table) + sorted(LOADERS)
+        raise ValueError(f"unknown policy {name!r} for {getattr(env.spec, 'id', 'this environment')}; known: "
+                         f"{', '.join(known)}")
+    entry_point, keys = table[name]
     kwargs = {}
     for item in filter(None, (s.strip() for s in options.split(","))):
         key, eq, text = item.partition("=")
@@ -153,5 +166,5 @@ def make_policy(spec: str, env):
     return load_entry_point(entry_point)(env, **kwargs)
 
 
-__all__ = ["HAND_WRITTEN", "LOADERS", "flag", "known_policies", "load_entry_point", "make_policy", "register_loader",
+__all__ = ["HAND_WRITTEN", "TRACK_POLICIES", "LOADERS", "flag", "known_policies", "load_entry_point", "make_policy", "register_loader",
            "split_policy_list", "unlabelled"]

@@ -112,8 +112,16 @@ def make_env_fn(env_id: str, scenario: str, algo: str, overrides: dict | None = 
     overrides = dict(overrides or {})
 
     def build() -> gym.Env:
+        import multiprocessing
+        import signal
+
         import hale_env  # noqa: F401  (a spawned worker registers the ids itself)
         from stable_baselines3.common.monitor import Monitor
+
+        if multiprocessing.parent_process() is not None:
+            # a SubprocVecEnv worker: Ctrl-C is the training's to handle (it saves the model so far
+            # and closes the workers), not a KeyboardInterrupt killing the worker under it
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
 
         env = gym.make(env_id, scenario=scenario, **overrides)
         env = Monitor(env, filename=monitor_file)

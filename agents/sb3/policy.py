@@ -19,7 +19,7 @@ from hale_env.envs.actions import flat_mask, flat_to_multi
 
 from ..common import space_from_description
 from .model import (action_space_difference, check_model_fits_its_scenario, frame_stack_of, load_model,
-                    load_vecnormalize, read_metadata)
+                    load_vecnormalize, model_zip, read_metadata, require_trust, resolve_model_path)
 
 class FrameStack:
     """The last ``k`` observations of each of a batch of episodes side by side, oldest first, as
@@ -99,22 +99,26 @@ class SB3Policy:
 
     @classmethod
     def load(cls, path: str | Path, env: gym.Env | None = None, seed: int | None = None,
-             check_scenario: bool = True) -> "SB3Policy":
-        """The policy of a model saved by :func:`agents.sb3.model.save_model`, checked against
-        ``env`` if given (its spaces) and, with ``check_scenario``, against the scenario it was
-        trained on: a model whose scenario has changed since is refused
-        (:func:`agents.common.scenario_change`)."""
+             check_scenario: bool = True, trust: bool = False) -> "SB3Policy":
+        """The policy of a model saved by :func:`agents.sb3.model.save_model` (``path``, or
+        ``builtin:ID`` for the committed model of an id), checked against ``env`` if given (its
+        id and spaces) and, with ``check_scenario``, against the scenario it was trained on: a
+        model whose scenario has changed since is refused (:func:`agents.common.scenario_change`).
+        A Stable-Baselines3 zip, whose loading unpickles (runs code from the file), is refused
+        unless ``trust=True``."""
+        path = model_zip(resolve_model_path(path))
+        require_trust(path, trust)
         meta = read_metadata(path)
         if check_scenario:
             check_model_fits_its_scenario(path, meta)
-        model = load_model(path, env=env)
+        model = load_model(path, env=env, trust=trust)
         if env is not None:
             action_space = env.action_space
         elif "action_space" in meta:
             action_space = space_from_description(meta["action_space"])
         else:
             action_space = model.action_space
-        return cls(model, action_space, load_vecnormalize(path, meta), meta, seed)
+        return cls(model, action_space, load_vecnormalize(path, meta, trust=trust), meta, seed)
 
     @property
     def name(self) -> str:

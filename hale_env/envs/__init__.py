@@ -11,12 +11,14 @@ ENV_IDS = {
     "hale_env/StarNav-v0": "hale_env.envs.star_nav:StarNavSensorsEnv",
     "hale_env/StarNavManoeuvre-v0": "hale_env.envs.star_nav:StarNavManoeuvreEnv",
     "hale_env/StarNavJoint-v0": "hale_env.envs.star_nav:StarNavJointEnv",
+    "hale_env/StarTrack-v0": "hale_env.envs.star_track:StarTrackEnv",
 }
 # the native vector environment of each id (gymnasium.make_vec(..., vectorization_mode="vector_entry_point"))
 VECTOR_ENTRY_POINTS = {
     "hale_env/StarNav-v0": "hale_env.envs.vector:make_sensors_vec",
     "hale_env/StarNavManoeuvre-v0": "hale_env.envs.vector:make_manoeuvre_vec",
     "hale_env/StarNavJoint-v0": "hale_env.envs.vector:make_joint_vec",
+    "hale_env/StarTrack-v0": "hale_env.envs.vector:make_track_vec",
 }
 
 

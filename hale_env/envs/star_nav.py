@@ -87,6 +87,15 @@ def refuse_action_family(family: str, kwargs: dict[str, Any]) -> None:
                           f"override: the environment id fixes the action family ({family}); the ids: {others}")
 
 
+def refuse_tracker_scenario(sc: ScenarioConfig) -> None:
+    """The StarNav ids choose the wide-field sensors and the manoeuvres: a scenario with trackers
+    (``n_trackers`` > 0) is the pointing task's, a ConfigError that says so."""
+    if sc.n_trackers > 0:
+        raise ConfigError(f"scenario {sc.name!r} has n_trackers = {sc.n_trackers}: a scenario with gimballed "
+                          "trackers is the pointing task's (hale_env/StarTrack-v0); the StarNav ids fly the "
+                          "wide-field sensors")
+
+
 def check_reset_options(options) -> None:
     """``reset(options=...)``: None or an empty mapping; anything else is a ValueError."""
     if options is None or (isinstance(options, dict) and not options):
@@ -225,6 +234,7 @@ class StarNavEnv(gym.Env):
         self.scenario = make_scenario(scenario, overrides)
         self.action_family = action_family
         self.render_mode = render_mode
+        refuse_tracker_scenario(self.scenario)
         self.core = StarNavCore(self.scenario, action_family, n=1)
         self.sensor_sets = self.core.sensor_sets
         self.actions = self.core.actions

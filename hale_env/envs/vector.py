@@ -37,7 +37,7 @@ from ..scenario import ScenarioConfig
 from .actions import ACTION_FAMILIES
 from .core import StarNavCore
 from .observation import observation_bounds
-from .star_nav import check_reset_options, make_scenario, refuse_action_family
+from .star_nav import check_reset_options, make_scenario, refuse_action_family, refuse_tracker_scenario
 
 # the per-step info keys, as (N,) arrays with their "_key" masks (Gymnasium's vector convention)
 INFO_KEYS = ("time_s", "horizontal_error_m", "mean_horizontal_error_m", "attitude_rms_arcsec", "altitude_error_m",
@@ -78,18 +78,27 @@ class StarNavVectorEnv(VectorEnv):
         self.scenario = make_scenario(scenario, overrides)
         self.action_family = action_family
         self.render_mode = None
-        self.core = StarNavCore(self.scenario, action_family, n=self.num_envs)
+        self.core = self._make_core()
         self.max_episode_steps = _max_episode_steps(max_episode_steps)
         if self.max_episode_steps is not None:
             self.core.step_limit = min(self.core.step_limit, self.max_episode_steps)
         self.sensor_sets = self.core.sensor_sets
-        self.single_action_space = self.core.actions.space
-        self.single_observation_space = spaces.Box(*observation_bounds(self.core.sensors.max_stars_per_sensor), dtype=np.float32)
+        self.single_action_space, self.single_observation_space = self._spaces()
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._rngs = [None] * self.num_envs
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = False
+
+    info_keys = INFO_KEYS
+
+    def _make_core(self) -> StarNavCore:
+        refuse_tracker_scenario(self.scenario)
+        return StarNavCore(self.scenario, self.action_family, n=self.num_envs)
+
+    def _spaces(self) -> tuple[spaces.Space, spaces.Box]:
+        return (self.core.actions.space,
+                spaces.Box(*observation_bounds(self.core.sensors.max_stars_per_sensor), dtype=np.float32))
 
     # --- the vector API --------------------------------------------------------------------------
 
@@ -136,7 +145,7 @@ class StarNavVectorEnv(VectorEnv):
         rewards = out["reward"].astype(np.float64)
         if which.any():
             every = bool(which.all())
-            for key in INFO_KEYS:
+            for key in self.info_keys:
                 infos = self._add_vector_info(infos, key, out[key], which, every)
         done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
@@ -215,6 +224,38 @@ def vector_entry_point(action_family: str):
     return make
 
 
+class StarTrackVectorEnv(StarNavVectorEnv):
+    """N environments of ``hale_env/StarTrack-v0`` in one process (the module docstring; the
+    actions and observations are :class:`~hale_env.envs.star_track.StarTrackEnv`'s)."""
+
+    info_keys = tuple(k for k in INFO_KEYS if k != "sensor_set")
+
+    def __init__(self, num_envs: int = 1, scenario: str | ScenarioConfig = "day-track", **kwargs: Any):
+        if "action_family" in kwargs:
+            from ..config import ConfigError
+
+            raise ConfigError("hale_env/StarTrack-v0: action_family is not an override: the pointing task's action "
+                              "is keep or slew")
+        super().__init__(num_envs=num_envs, scenario=scenario, action_family="sensors", **kwargs)
+
+    def _make_core(self):
+        from .star_track import StarTrackCore
+
+        return StarTrackCore(self.scenario, n=self.num_envs)
+
+    def _spaces(self):
+        return self.core.track_actions.space, spaces.Box(*self.core.observation_bounds(), dtype=np.float32)
+
+    def candidates_view(self):
+        """(candidates (N, T, K, C_SIZE), counts (N, T), trackers' states (N, T, T_SIZE)) now."""
+        self._check_started("candidates_view")
+        return self.core.view()
+
+
+def make_track_vec(num_envs: int = 1, **kwargs) -> StarTrackVectorEnv:
+    return StarTrackVectorEnv(num_envs=num_envs, **kwargs)
+
+
 def make_sensors_vec(num_envs: int = 1, **kwargs) -> StarNavVectorEnv:
     return vector_entry_point("sensors")(num_envs, **kwargs)
 
@@ -227,4 +268,4 @@ def make_joint_vec(num_envs: int = 1, **kwargs) -> StarNavVectorEnv:
     return vector_entry_point("joint")(num_envs, **kwargs)
 
 
-__all__ = ["StarNavVectorEnv", "INFO_KEYS", "make_sensors_vec", "make_manoeuvre_vec", "make_joint_vec"]
+__all__ = ["StarNavVectorEnv", "StarTrackVectorEnv", "make_track_vec", "INFO_KEYS", "make_sensors_vec", "make_manoeuvre_vec", "make_joint_vec"]

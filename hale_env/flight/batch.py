@@ -332,6 +332,13 @@ class FlightBatch:
         self.version += 1
         return _point_tracker(self.rows[i], self.tracker, self.navigation_stars, self.n_trackers, self.sky, k, star)
 
+    def last_transition(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(Phi, Qd), (n_x, n_x) copies: the filter's transition matrix and process noise of flight
+        i's last Kalman update (scratch of the last advance: read it before another advance)."""
+        n = int(self.rows[i]["n_x"])
+        w = self._work[i]
+        return w["Phi"][:n * n].reshape(n, n).copy(), w["Qd"][:n * n].reshape(n, n).copy()
+
     def tracker_state(self, i: int) -> list[dict[str, Any]]:
         """What each tracker of flight ``i`` is doing now (:func:`hale_env.flight.tracking.tracker_state`)."""
         return _tracker_state(self.rows[i], self.tracker, self.navigation_stars, self.n_trackers, self.sky)

@@ -458,6 +458,15 @@ def _refract_about(u, zeta, A, B, out):
         out[r] = alpha * u[r] + beta * zeta[r]
 
 
+@njit(cache=True, inline="always")
+def _boresight_i(az, el, C_ib, out):
+    """The unit boresight in i of a gimbal at (az, el) (in b) under the attitude C_i^b."""
+    ce = math.cos(el)
+    b0, b1, b2 = ce * math.sin(az), ce * math.cos(az), math.sin(el)
+    for r in range(3):
+        out[r] = C_ib[0, r] * b0 + C_ib[1, r] * b1 + C_ib[2, r] * b2
+
+
 @njit(cache=True)
 def tracker_epoch(f, w, c, rng_tracker, P, rec):
     """The gimballed trackers at the update epoch (after :func:`star_epoch`, whose frames and sky
@@ -493,6 +502,7 @@ def tracker_epoch(f, w, c, rng_tracker, P, rec):
             C_i_s[k, 2, r] = zeta_i[r]  # a harmless boresight for a tracker not tracking
         if s < 0:
             f.trk_phase[k] = TRK_IDLE
+            _boresight_i(f.trk_az[k], f.trk_el[k], C_ib_true, C_i_s[k, 2])
             continue
         since = t - f.trk_t0[k]
         phase = tracker_phase(since, f.trk_slew_s[k], f.trk_settle_s[k])
@@ -500,12 +510,18 @@ def tracker_epoch(f, w, c, rng_tracker, P, rec):
             path_point(f.trk_points[k], f.trk_n_points[k], since, p[TP_RATE], p[TP_ACCEL], g)
             f.trk_az[k], f.trk_el[k] = g[0], g[1]
             f.trk_phase[k] = phase
+            _boresight_i(g[0], g[1], C_ib_true, C_i_s[k, 2])  # where the slew points it (the zones' record)
             continue
         _refract_about(c.nav_u[s], zeta_i, A_t, B_t, C_i_s[k, 2])
         f.trk_phase[k] = PHASE_TRACKING
     if n_trk > 0:
         sensor_sky_kernel(C_i_s[:n_trk], zeta_i, w.sun_i, w.moon_dir, 0.0, truth[S_POS + 2], False, w.trk_cap,
                           c.bg_params, c.excl_params, w.trk_sky[:n_trk])
+        for k in range(n_trk):  # the boresight inside the sun's or the moon's zone (the cost channel);
+            # a tracker with no target yet is stowed, its shutter closed
+            busy = f.trk_star[k] >= 0
+            rec.trk_in_sun[k] = 1 if busy and w.trk_sky[k, SK_IN_SUN] > 0.5 else 0
+            rec.trk_in_moon[k] = 1 if busy and w.trk_sky[k, SK_IN_MOON] > 0.5 else 0
     # pass 2: the measurements of the tracked targets
     v, v_meas, v_corr, u_r = w.trk_v, w.trk_v_meas, w.trk_v_corr, w.trk_u_r
     pos_ins = f.pos_ins

@@ -132,6 +132,8 @@ TRACKER_RECORD_DTYPE = np.dtype([
     ("trk_sigma_arcsec", np.float64, (2,)),
     ("trk_az", np.float64, (2,)),
     ("trk_el", np.float64, (2,)),
+    ("trk_in_sun", np.uint8, (2,)),
+    ("trk_in_moon", np.uint8, (2,)),
 ], align=True)
 """One row per Kalman update of a flight that carries gimballed trackers, written by
 :func:`hale_env.flight.phases.tracker_epoch` beside the row of :data:`RECORD_DTYPE` of the same
@@ -149,6 +151,9 @@ trk_measured         (2,)    the target was measured at this update
 trk_integrations     (2,)    integrations completed since the last update (a measurement is the latest's)
 trk_sigma_arcsec     (2,)    the measurement's 1-sigma per axis across the line of sight
 trk_az, trk_el       (2,)    the gimbal's azimuth and elevation, rad
+trk_in_sun           (2,)    the boresight (on its target, along its slew or at rest) inside the sun's
+                             exclusion zone, by the truth (the environment's cost channel)
+trk_in_moon          (2,)    likewise the moon's
 ===================  ======  ==========================================================================
 """
 

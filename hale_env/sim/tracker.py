@@ -162,6 +162,7 @@ ARCSEC2_PER_SR = (1.0 / ARCSEC) ** 2  # 4.25e10
 FWHM_PER_SIGMA = 2.0 * math.sqrt(2.0 * math.log(2.0))  # 2.3548
 AIRY_FWHM_PER_LAMBDA_D = 1.029  # the Airy disc's FWHM in lambda / D (Born & Wolf, Principles of Optics, 8.5.2)
 PATH_MARGIN = 0.1 * DEG  # the path test's sampling margin (module docstring)
+PATH_COARSE = 2.0 * DEG  # the coarse samples' spacing in the boresight's motion (path_clear)
 MAX_PATH_POINTS = 4  # start, up to two waypoints, target
 
 PHASE_SLEWING, PHASE_SETTLING, PHASE_TRACKING = 0, 1, 2
@@ -482,7 +483,45 @@ def path_clear(points, n, w, a, sun_b, cos_sun, moon_b, cos_moon):
     unit vectors in b. Sampled so that the boresight moves at most 2 PATH_MARGIN between samples
     (module docstring); a path starting inside a zone must leave it without its sampled angle
     from the body ever decreasing."""
+    g = np.empty(2)
+    d = np.empty(3)
+    # first a sufficient test that needs no samples: along a leg that turns the axes by dA and dE
+    # the boresight moves by at most |dA| + |dE| of arc, so when the start lies farther than the
+    # whole path's arc plus the margin outside both zones, every point of the path (every sample
+    # below) lies outside them
+    arc = 0.0
+    for r in range(n - 1):
+        arc += abs(points[r + 1, 0] - points[r, 0]) + abs(points[r + 1, 1] - points[r, 1])
+    boresight_b(points[0, 0], points[0, 1], d)
+    far = True
+    if cos_sun <= 1.0:
+        far = math.acos(min(1.0, max(-1.0, d[0] * sun_b[0] + d[1] * sun_b[1] + d[2] * sun_b[2]))) - arc > \
+            math.acos(min(cos_sun, 1.0)) + PATH_MARGIN
+    if far and cos_moon <= 1.0:
+        far = math.acos(min(1.0, max(-1.0, d[0] * moon_b[0] + d[1] * moon_b[1] + d[2] * moon_b[2]))) - arc > \
+            math.acos(min(cos_moon, 1.0)) + PATH_MARGIN
+    if far:
+        return True
     T = path_time(points, n, w, a)
+    # then coarse samples, PATH_COARSE apart in the boresight's motion at most: every point lies
+    # within PATH_COARSE / 2 of one, so when each is that much farther out than the margin, every
+    # fine sample below would be outside too
+    step_c = PATH_COARSE / (math.sqrt(2.0) * w)
+    m_c = max(int(math.ceil(T / step_c)) + 1, 2)
+    cc_sun = math.cos(min(math.acos(min(cos_sun, 1.0)) + PATH_MARGIN + 0.5 * PATH_COARSE, math.pi)) \
+        if cos_sun <= 1.0 else 2.0
+    cc_moon = math.cos(min(math.acos(min(cos_moon, 1.0)) + PATH_MARGIN + 0.5 * PATH_COARSE, math.pi)) \
+        if cos_moon <= 1.0 else 2.0
+    coarse_clear = True
+    for k in range(m_c):
+        path_point(points, n, T * k / (m_c - 1), w, a, g)
+        boresight_b(g[0], g[1], d)
+        if (d[0] * sun_b[0] + d[1] * sun_b[1] + d[2] * sun_b[2] > cc_sun
+                or d[0] * moon_b[0] + d[1] * moon_b[1] + d[2] * moon_b[2] > cc_moon):
+            coarse_clear = False
+            break
+    if coarse_clear:
+        return True
     step = 2.0 * PATH_MARGIN / (math.sqrt(2.0) * w)
     m = int(math.ceil(T / step)) + 1
     if m < 2:
@@ -490,8 +529,6 @@ def path_clear(points, n, w, a, sun_b, cos_sun, moon_b, cos_moon):
     # cos(zone + margin): a sample must be this far out; zones wider than 180 deg - margin cover all
     c_sun = math.cos(min(math.acos(min(cos_sun, 1.0)) + PATH_MARGIN, math.pi)) if cos_sun <= 1.0 else 2.0
     c_moon = math.cos(min(math.acos(min(cos_moon, 1.0)) + PATH_MARGIN, math.pi)) if cos_moon <= 1.0 else 2.0
-    g = np.empty(2)
-    d = np.empty(3)
     leaving_sun = False
     leaving_moon = False
     last_sun = 2.0
