@@ -91,7 +91,7 @@ def test_every_action_of_an_evaluation_is_allowed_by_its_mask(trained, tmp_path)
     recorders = []
 
     def factory(env):
-        recorders.append(Recording(RLlibPolicy.load(trained, env)))
+        recorders.append(Recording(RLlibPolicy.load(trained, env, trust=True)))
         return recorders[-1]
 
     evaluate(SENSORS, "day-cruise", [("rllib", factory)], episodes=2, overrides=SHORT, progress=False,
@@ -104,7 +104,7 @@ def test_every_action_of_an_evaluation_is_allowed_by_its_mask(trained, tmp_path)
 
 
 def test_the_masked_logits_give_forbidden_actions_zero_probability(trained):
-    policy = RLlibPolicy.load(trained)
+    policy = RLlibPolicy.load(trained, trust=True)
     rng = np.random.default_rng(0)
     n = policy.flat.n
     obs = rng.uniform(policy.observation_space.low, policy.observation_space.high,
@@ -125,7 +125,7 @@ def test_the_masked_logits_give_forbidden_actions_zero_probability(trained):
 def test_the_value_function_sees_the_observations_only(trained):
     from ray.rllib.core.columns import Columns
 
-    policy = RLlibPolicy.load(trained)
+    policy = RLlibPolicy.load(trained, trust=True)
     rng = np.random.default_rng(1)
     obs = torch.as_tensor(rng.uniform(-1, 1, size=(8, *policy.observation_space.shape)).astype(np.float32))
     values = [policy.module.compute_values({Columns.OBS: {"action_mask": torch.as_tensor(m),
@@ -137,7 +137,7 @@ def test_the_value_function_sees_the_observations_only(trained):
 def test_the_wrong_env_id_is_a_clear_error(trained, capsys):
     env = gym.make("hale_env/StarNavManoeuvre-v0", scenario="day-cruise", **SHORT)
     with pytest.raises(ValueError, match=r"trained on hale_env/StarNav-v0, not on hale_env/StarNavManoeuvre-v0"):
-        RLlibPolicy.load(trained, env)
+        RLlibPolicy.load(trained, env, trust=True)
     assert cli_main(["evaluate", "--env", "StarNavManoeuvre-v0", "--scenario", "day-cruise", "--policies",
                      f"rllib={trained}", "--episodes", "1", "--no-plot", "--no-progress"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
@@ -155,7 +155,7 @@ def test_the_joint_id_trains_and_acts_in_its_multidiscrete_space(tmp_path):
     ckpt = train_rllib(JOINT, "day-cruise", 256, seed=1, num_env_runners=0, out_dir=tmp_path, overrides=SHORT,
                        progress=False, n_envs=2, hyperparameters={"rollout_per_env": 128, "num_epochs": 1})
     env = gym.make(JOINT, scenario="day-cruise", **SHORT)
-    policy = RLlibPolicy.load(ckpt.parent, env)
+    policy = RLlibPolicy.load(ckpt.parent, env, trust=True)
     assert policy.module.action_space == gym.spaces.Discrete(36)
     obs, _ = env.reset(seed=5)
     for _ in range(10):

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 import hale_env  # noqa: F401  (registers the ids)
 from hale_env.config import MAX_YAML_DEPTH, ConfigError, check_finite, parse_yaml_value, read_yaml_mapping
-from hale_env.envs import ENV_IDS
+from hale_env.envs import NAV_IDS as ENV_IDS  # the StarNav ids: StarTrack-v0's contract is tests/test_star_track.py
 from hale_env.scenario import REWARD_WEIGHT_MAX, RewardConfig, ScenarioConfig, check_override_key, load_scenario
 from hale_env.sim.imu import IMUConfig
 

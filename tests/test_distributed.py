@@ -32,6 +32,8 @@ def test_an_evaluation_through_ray_is_the_local_one_bit_for_bit(local_ray, tmp_p
     remote = evaluate(**kw, out_dir=tmp_path / "ray", ray=True)
     for s in (local, remote):
         s.pop("seconds")
+        for entry in s["policies"].values():  # wall times: the same decisions, not the same seconds
+            entry.pop("mean_decision_time_s", None)
     assert json.dumps(local, sort_keys=True) == json.dumps(remote, sort_keys=True)
     assert (tmp_path / "local" / "evaluation.csv").read_text() == (tmp_path / "ray" / "evaluation.csv").read_text()
 

@@ -35,19 +35,24 @@ CHECK = r"""
 import sys, gymnasium, numpy as np
 import hale_env
 from hale_env.config import CONFIG_DIR
-from hale_env.envs import ENV_IDS
+from hale_env.envs import NAV_IDS as ENV_IDS  # the StarNav ids: StarTrack-v0's contract is tests/test_star_track.py
+from hale_env.envs.actions import sample_allowed
 from hale_env.scenario import SCENARIO_DIR
 prefix = sys.argv[1]
 assert hale_env.__file__.startswith(prefix), ("not the wheel's hale_env", hale_env.__file__)
 assert str(CONFIG_DIR).startswith(prefix), ("configs not from the wheel", CONFIG_DIR)
 scenarios = sorted(p.stem for p in SCENARIO_DIR.glob("*.yaml"))
-assert scenarios == ["dawn-24h", "day-cruise", "day-cruise-south", "day-random", "paper-night"], scenarios
-for env_id in sorted(ENV_IDS):
-    for sc in scenarios:
+assert scenarios == ["dawn-24h", "day-cruise", "day-cruise-south", "day-random", "day-track", "night-track",
+                     "paper-night"], scenarios
+track = ["day-track", "night-track"]
+cases = [(e, sc) for e in sorted(ENV_IDS) for sc in scenarios if sc not in track]
+cases += [("hale_env/StarTrack-v0", sc) for sc in track]
+for env_id, sc in cases:
         env = gymnasium.make(env_id, scenario=sc, episode_s=120.0)
         obs, _ = env.reset(seed=0)
         for _ in range(2):
-            obs, r, te, tr, info = env.step(env.action_space.sample())
+            m = env.unwrapped.action_masks()
+            obs, r, te, tr, info = env.step(sample_allowed(env.action_space, m, np.random.default_rng(0)))
             assert env.observation_space.contains(obs) and np.isfinite(r)
         env.close()
         print("ok", env_id, sc)
@@ -79,7 +84,7 @@ def test_the_wheel_installs_in_a_fresh_venv_and_runs_from_outside_the_repository
     outside.mkdir()
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
     out = _run([python, "-c", CHECK, site], cwd=outside, env=env)
-    assert out.count("ok ") == 3 * 5, out  # every id x scenario
+    assert out.count("ok ") == 3 * 5 + 2, out  # every StarNav id x its scenarios, StarTrack-v0 x its two
     hale = env_dir / "bin" / "hale-env"
     _run([hale, "reproduce", "fig10", "--out", str(outside / "fig10"), "--no-plot", "--no-progress"], cwd=outside,
          env=env)

@@ -13,7 +13,7 @@ import hale_env  # noqa: F401  (registers the ids)
 from agents.policies import (HAND_WRITTEN, LOADERS, MANOEUVRE_MARGIN, FixedSchedulePolicy, GreedySkyPolicy,
                              RandomPolicy, make_policy, prefer_hold, register_loader, turned_about_vertical)
 from hale_env import rotation as rot
-from hale_env.envs import ENV_IDS
+from hale_env.envs import NAV_IDS as ENV_IDS  # the StarNav ids: StarTrack-v0's contract is tests/test_star_track.py
 from hale_env.envs.star_nav import MANOEUVRES
 from hale_env.sim.sensor_sky import SK_EXCLUDED, SK_MAG
 from hale_env.sim.trajectory import S_T

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import hale_env  # noqa: F401  (registers the ids)
 from hale_env.config import ConfigError
-from hale_env.envs import ENV_IDS
+from hale_env.envs import NAV_IDS as ENV_IDS  # the StarNav ids: StarTrack-v0's contract is tests/test_star_track.py
 from hale_env.envs.observation import INDEX
 from hale_env.scenario import load_scenario
 

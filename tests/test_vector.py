@@ -10,7 +10,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import hale_env  # noqa: F401  (registers the ids)
-from hale_env.envs import ENV_IDS
+from hale_env.envs import NAV_IDS as ENV_IDS  # the StarNav ids: StarTrack-v0's contract is tests/test_star_track.py
 from hale_env.envs.actions import sample_allowed
 from hale_env.envs.star_nav import N_OBS
 

@@ -13,6 +13,9 @@ ENV_IDS = {
     "hale_env/StarNavJoint-v0": "hale_env.envs.star_nav:StarNavJointEnv",
     "hale_env/StarTrack-v0": "hale_env.envs.star_track:StarTrackEnv",
 }
+# the StarNav ids (the wide-field sensors and the manoeuvres: the scenarios without trackers);
+# hale_env/StarTrack-v0 flies the tracker scenarios (day-track, night-track)
+NAV_IDS = tuple(i for i in ENV_IDS if i != "hale_env/StarTrack-v0")
 # the native vector environment of each id (gymnasium.make_vec(..., vectorization_mode="vector_entry_point"))
 VECTOR_ENTRY_POINTS = {
     "hale_env/StarNav-v0": "hale_env.envs.vector:make_sensors_vec",
@@ -31,4 +34,4 @@ def register_envs() -> None:
 
 register_envs()
 
-__all__ = ["ENV_IDS", "VECTOR_ENTRY_POINTS", "register_envs"]
+__all__ = ["ENV_IDS", "NAV_IDS", "VECTOR_ENTRY_POINTS", "register_envs"]

@@ -129,8 +129,10 @@ class StarNavVectorEnv(VectorEnv):
     def step(self, actions):
         if not self._started:
             raise RuntimeError("call reset() before step()")
+        if actions is None:
+            raise ValueError(f"step() needs one action per env ({self.num_envs}), got None")
         actions = np.asarray(actions) if not isinstance(actions, np.ndarray) else actions
-        if actions.shape[0] != self.num_envs:
+        if actions.ndim == 0 or actions.shape[0] != self.num_envs:
             raise ValueError(f"step() needs one action per env ({self.num_envs}), got shape {actions.shape}")
         resetting = self._autoreset.copy()
         which = ~resetting
