@@ -201,7 +201,7 @@ def test_sensor_sets_respect_the_budget():
 
 
 @pytest.mark.parametrize("kwargs, match", [
-    ({"scenario": "no-such-scenario"}, "known scenarios: dawn-24h, day-cruise, day-cruise-south, day-random, paper-night"),
+    ({"scenario": "no-such-scenario"}, "known scenarios: dawn-24h, day-cruise, day-cruise-south, day-random, day-track, night-track, paper-night"),
     ({"scenario": "day-cruise", "max_active_sensors": 4}, "max_active_sensors"),
     ({"scenario": "day-cruise", "decision_interval_s": 7.0}, "episode_s"),
     ({"scenario": "day-cruise", "flight": {"navigator": {"mode": "exact"}}}, r"flight\.navigator\.mode"),

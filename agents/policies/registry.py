@@ -151,7 +151,7 @@ def make_policy(spec: str, env):
     name, _, options = spec.partition(":")
     table = TRACK_POLICIES if hasattr(getattr(env.unwrapped, "core", None), "track_actions") else HAND_WRITTEN
     if name not in table:
-        known = sorted(table) + sorted(LOADERS)
+        known = known_policies() if table is HAND_WRITTEN else list(table) + list(LOADERS)
         raise ValueError(f"unknown policy {name!r} for {getattr(env.spec, 'id', 'this environment')}; known: "
                          f"{', '.join(known)}")
     entry_point, keys = table[name]
