@@ -8,6 +8,7 @@ from hale_env.config import ConfigError
 from hale_env.flight import Flight, FlightConfig
 from hale_env.flight.record import FIELDS
 from hale_env.reproduce import day24, table3
+from nees_bands import assert_pooled_nees_within_band  # tests/nees_bands.py
 
 IDEAL = {
     "imu": {"gyro": {"turn_on_bias_deg_per_h": 0, "angle_random_walk_deg_per_sqrt_h": 0},
@@ -83,14 +84,8 @@ def test_the_filter_is_honest_with_wandering_and_misreading_imus(sensors, preset
     turn, leaves each seed's horizontal accelerometer bias unlearned, so it is seed luck that
     spreads the pool: seeds 0-19 draw a y-axis bias of chi-square 43 for 20 dof)."""
     cfg = FlightConfig.from_dict({"imu": {"preset": preset}})
-    pos, att = [], []
-    for seed in range(40):
-        r = Flight(cfg, seed=seed, sensors=sensors).advance(3600.0)
-        assert r.covariance_ok.all() and np.isfinite(r.horizontal_error_m).all()
-        pos.append(np.mean(r.nees_position))
-        att.append(np.mean(r.nees_attitude))
-    for name, value, dof in (("position", np.mean(pos), 2), ("attitude", np.mean(att), 3)):
-        assert abs(value - dof) < 0.3 * dof, f"{preset}: pooled {name} NEES {value:.2f}, expected {dof}"
+    assert_pooled_nees_within_band((Flight(cfg, seed=seed, sensors=sensors).advance(3600.0) for seed in range(40)),
+                                   preset)
 
 
 def test_the_24_hour_flight_meets_the_papers_bounds(sensors):

@@ -229,3 +229,18 @@ def test_policies_fly_an_episode_and_the_planner_keeps_its_budget():
             done = term or trunc
     with pytest.raises(ValueError, match="depth"):
         make_policy("planner:depth=0", env)
+
+
+def test_render_shows_the_pointing_and_the_slew_path():
+    """rgb_array frames: the tracker's colour (its boresight and its slew path) appears on the sky
+    chart once it has a target, and the frame changes as it slews."""
+    env = gym.make(ID, scenario="day-track", render_mode="rgb_array", **SHORT)
+    env.reset(seed=6)
+    before = env.render()
+    assert before.shape == (450, 900, 3) and before.dtype == np.uint8
+    env.step(int(np.argmax([c["slew_s"] for c in env.unwrapped.candidates()[0]])) + 1)
+    after = env.render()
+    blue = np.array([31, 119, 180])  # tab:blue, tracker 0's colour
+    near = lambda f: int((np.abs(f[:, :450].astype(int) - blue).sum(axis=2) < 40).sum())  # noqa: E731
+    assert near(after) > near(before) and not np.array_equal(before, after)
+    env.close()

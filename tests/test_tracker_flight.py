@@ -16,6 +16,7 @@ from hale_env.flight.tracking import STAR_NAMES, truth_geometry
 from hale_env.nav.kalman import IDX_ATT
 from hale_env.sim.tracker import PHASE_SETTLING, PHASE_SLEWING, PHASE_TRACKING, gimbal_angles
 from hale_env.units import ARCSEC, DEG
+from nees_bands import assert_pooled_nees_within_band  # tests/nees_bands.py
 
 TRACKER_ONLY = {"trackers": {"n": 1, "wide_field_sensors": False}}
 # two navigation stars high in the night sky of the default plan's start (40 N, 120 E, A0 59.03 deg),
@@ -198,14 +199,8 @@ def test_the_tracker_flight_is_honest_pooled_over_forty_seeds(sensors):
     the IMU presets are read (tests/test_flight.py: the first hour leaves each seed's horizontal
     accelerometer bias unlearned, so single seeds spread widely; measured 2.17 and 3.25)."""
     cfg = FlightConfig.from_dict(TRACKER_ONLY)
-    pos, att = [], []
-    for seed in range(40):
-        r = _alternate(Flight(cfg, seed=seed, sensors=sensors), 60)
-        assert r.covariance_ok.all() and np.isfinite(r.horizontal_error_m).all()
-        pos.append(np.mean(r.nees_position))
-        att.append(np.mean(r.nees_attitude))
-    for name, value, dof in (("position", np.mean(pos), 2), ("attitude", np.mean(att), 3)):
-        assert abs(value - dof) < 0.3 * dof, f"pooled {name} NEES {value:.2f}, expected {dof}"
+    assert_pooled_nees_within_band((_alternate(Flight(cfg, seed=seed, sensors=sensors), 60) for seed in range(40)),
+                                   "the tracker flight")
 
 
 def test_a_tracker_flight_is_the_same_alone_in_a_batch_and_continued_from_its_state(sensors):

@@ -33,7 +33,7 @@ import numpy as np
 from hale_env.envs.pointing import (C_E, C_INTEG, C_LEAVE, C_MAG, C_SIGMA, C_SLEW, C_STAR, T_DETECTED, T_INTEG,
                                     T_LEAVE, T_LEFT, T_PHASE, T_SIGMA, T_STAR, PredictWork, predict_schedule,
                                     slew_table, update_cost)
-from hale_env.sim.tracker import PHASE_SLEWING, PHASE_TRACKING
+from hale_env.sim.tracker import PHASE_SLEWING
 from hale_env.units import ARCSEC
 
 
@@ -173,8 +173,13 @@ class TrackGreedyPolicy(TrackPolicy):
         return n, P0, Phi, Qd, fr
 
     def _run(self, P, Phi, Qd, n, fr, segs, costs):
+        """Carry P through the segments (updates, star or -1, variance, every) in place, each
+        update's cost into ``costs`` (as long as the schedule at least); returns the updates."""
         w = self._work
         upd = np.array([s[0] for s in segs], dtype=np.int64)
+        if costs.shape[0] < int(upd.sum()):  # predict_schedule writes one cost per update, unchecked
+            raise ValueError(f"a schedule of {int(upd.sum())} updates needs a cost buffer as long, got "
+                             f"{costs.shape[0]}")
         star = np.array([s[1] for s in segs], dtype=np.int64)
         sig2 = np.array([s[2] for s in segs], dtype=np.float64)
         every = np.array([s[3] for s in segs], dtype=np.int64)
@@ -191,7 +196,8 @@ class TrackGreedyPolicy(TrackPolicy):
             return 0
         n, P0, Phi, Qd, fr = self._prepare()
         J0 = update_cost(P0, n, fr.lat, fr.h, self.w_pos, self.w_att)
-        costs = np.empty(10 * self.n_upd + 200)
+        longest = max([float(cur[T_LEFT])] + [float(cands[j, C_SLEW]) for j in range(n_c)])
+        costs = np.empty(int(math.ceil(longest / self.upd)) + self.n_upd + 1)
         # keep
         here = int(cur[T_STAR])
         measuring = here >= 0 and cur[T_PHASE] != 3 and cur[T_DETECTED] > 0.5
@@ -235,7 +241,7 @@ class TrackPlannerPolicy(TrackGreedyPolicy):
         n, P0, Phi, Qd, fr = self._prepare()
         table = np.empty((n_c, n_c))
         slew_table(self.unwrapped.flight.row, self.core._k_rec[0], self.core.onboard.consts, cands, n_c, table)
-        costs = np.empty(self.n_upd + 200)
+        costs = np.empty(self.n_upd)  # a level is n_upd updates (its slew part capped at them)
         here = int(cur[T_STAR])
         here_ok = here >= 0 and cur[T_PHASE] != 3 and cur[T_DETECTED] > 0.5
         # a node: (cost so far, P, pointing j (-1 the present target), slew time left s, first action)

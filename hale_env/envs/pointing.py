@@ -5,7 +5,7 @@ Everything here reads the navigator's estimate (its attitude, position and clock
 window of the flight's row, the tracker's own model and the navigation stars, never the truth
 (:mod:`hale_env.onboard` is the same rule for the strapdown sensors).
 
-Candidates (:func:`view_row`)
+Candidates (:func:`view_flight`)
 -----------------------------
 At a decision, per tracker, the navigation stars (:data:`hale_env.sim.tracker.NAVIGATION_STARS`)
 are tested at the estimated attitude, in this order: in the field of regard (the gimbal's limits
@@ -61,8 +61,8 @@ from ..nav.kalman import IDX_ATT, IDX_POS, propagate
 from ..nav.navigator import star_information, star_update
 from ..onboard import estimated_frames, sun_moon_estimated
 from ..sim.sensor_sky import SK_EXCLUDED, SK_MAG, SK_SIZE, horizon_dip, sensor_sky_kernel
-from ..sim.tracker import (MAX_PATH_POINTS, PHASE_SETTLING, PHASE_SLEWING, PHASE_TRACKING, SM_DETECTED,
-                           SM_INTEGRATION, SM_SIGMA, SM_SIZE, SM_SNR, TP_EL_HI, TP_SETTLE, gimbal_angles,
+from ..sim.tracker import (MAX_PATH_POINTS, boresight_b, PHASE_SETTLING, PHASE_SLEWING, PHASE_TRACKING, SM_DETECTED,
+                           SM_INTEGRATION, SM_SIGMA, SM_SIZE, SM_SNR, TP_SETTLE, gimbal_angles,
                            in_field_of_regard, plan_slew_kernel, sky_flux_from_model_mag, star_measurement_kernel)
 from ..earth import OMEGA_IE
 from ..flight.state import N_NAV_STARS, TRK_IDLE, TRK_LOST
@@ -75,9 +75,11 @@ LEAVE_HORIZON_S = 1800.0
 (C_STAR, C_BX, C_BY, C_BZ, C_E, C_N, C_U, C_MAG, C_SNR, C_SLEW, C_INTEG, C_SIGMA, C_LEAVE, C_AZ, C_EL,
  C_SIZE) = range(16)
 # a tracker's present state: phase, time left of slew and settle, gimbal az and el, the present
-# target (star, or -1), its leave time, its predicted SNR, its noise (arcsec), its integration, detected
-(T_PHASE, T_LEFT, T_AZ, T_EL, T_STAR, T_LEAVE, T_SNR, T_SIGMA, T_INTEG, T_DETECTED, T_BX, T_BY, T_BZ,
- T_SIZE) = range(14)
+# target (star, or -1), its leave time, its predicted SNR, its noise (arcsec), its integration,
+# detected, the line of sight in b (the target's, or the boresight's), the filter's attitude
+# 1-sigma about it and across it (rad)
+(T_PHASE, T_LEFT, T_AZ, T_EL, T_STAR, T_LEAVE, T_SNR, T_SIGMA, T_INTEG, T_DETECTED, T_BX, T_BY, T_BZ, T_SIG_LOS,
+ T_SIG_ACROSS, T_SIZE) = range(16)
 
 
 @njit(cache=True)
@@ -123,6 +125,18 @@ def _zones(C_i_b, zeta_i, sun, moon, h, excl, sun_b, moon_b):
 
 
 @njit(cache=True)
+def _estimated_sky(f, oc, excl, M, V):
+    """The aircraft's own geometry of flight row f now, once for all its trackers' stars: into M
+    (4, 3, 3) C_n^b, C_i^b, C_i^n and a scratch; into V (5, 3) the zenith in i, the sun's and the
+    moon's directions in i (zero vectors for none), and in b where their zones hold (:func:`_zones`).
+    Returns (t, lat, h, the moon's illuminated fraction, cos of the sun's zone, of the moon's)."""
+    t, lat, lon, h, A = estimated_frames(f, M[0], M[1], V[0], M[2], M[3])
+    frac = sun_moon_estimated(f, oc.sky_on, t, lat, lon, h, A, V[1], V[2])
+    cs, cm = _zones(M[1], V[0], V[1], V[2], h, excl, V[3], V[4])
+    return t, lat, h, frac, cs, cm
+
+
+@njit(cache=True)
 def _star_view(u, mag, C_i_b, zeta_i, sun, moon, frac, h, c, C1, sky1, meas, v, caps):
     """One star at the estimated attitude: fills v (its direction in b), sky1, meas; returns
     (az, el, in regard, excluded, detected). caps: (1,) inf (the sky kernel's fixed magnitude,
@@ -146,19 +160,20 @@ def _star_view(u, mag, C_i_b, zeta_i, sun, moon, frac, h, c, C1, sky1, meas, v, 
 
 
 @njit(cache=True)
-def view_row(f, c, oc, k, K, cand, cur):
-    """Tracker k of the flight row f at its present time (the module docstring): its candidates
-    into cand (K, C_SIZE; rows past the count are zero, C_STAR -1), its present state into cur
-    (T_SIZE). Returns the number of candidates."""
-    C_n_b, C_i_b, C_i_n, T = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
-    zeta_i, sun, moon = np.empty(3), np.empty(3), np.empty(3)
-    t, lat, lon, h, A = estimated_frames(f, C_n_b, C_i_b, zeta_i, C_i_n, T)
-    frac = sun_moon_estimated(f, oc.sky_on, t, lat, lon, h, A, sun, moon)
+def view_flight(f, c, oc, n_trk, K, cand, n_cand, cur):
+    """Every tracker k of the flight row f at its present time (the module docstring): its
+    candidates into cand[k] (K, C_SIZE; rows past the count zero, C_STAR -1), their count into
+    n_cand[k], its present state into cur[k] (T_SIZE), the filter's attitude sigmas about its line
+    of sight (the target's, or the boresight's without one) and across it included."""
+    M = np.empty((4, 3, 3))
+    V = np.empty((5, 3))
+    t, lat, h, frac, cs, cm = _estimated_sky(f, oc, c.excl_params, M, V)
+    C_n_b, C_i_b = M[0], M[1]
+    zeta_i, sun, moon, sun_b, moon_b = V[0], V[1], V[2], V[3], V[4]
+    C_i_n = M[2]
     p = c.trk_params
     mask = c.trk_mask[:c.trk_n_mask]
     sin_min_el = c.excl_params[2]
-    sun_b, moon_b = np.empty(3), np.empty(3)
-    cs, cm = _zones(C_i_b, zeta_i, sun, moon, h, c.excl_params, sun_b, moon_b)
     C1 = np.zeros((1, 3, 3))
     sky1 = np.empty((1, SK_SIZE))
     meas = np.empty(SM_SIZE)
@@ -166,105 +181,110 @@ def view_row(f, c, oc, k, K, cand, cur):
     caps = np.full(1, np.inf)
     points = np.empty((MAX_PATH_POINTS, 2))
     work = np.empty((10, MAX_PATH_POINTS, 2))
-    # the tracker now
-    s_now = f.trk_star[k]
-    phase = f.trk_phase[k]
-    left = 0.0
-    if s_now >= 0:
-        end = f.trk_t0[k] + f.trk_slew_s[k] + f.trk_settle_s[k]
-        left = max(end - t, 0.0)
-        if phase != TRK_LOST:
-            since = t - f.trk_t0[k]
-            if since < f.trk_slew_s[k]:
-                phase = PHASE_SLEWING
-            elif since < f.trk_slew_s[k] + f.trk_settle_s[k]:
-                phase = PHASE_SETTLING
-            else:
-                phase = PHASE_TRACKING
-    else:
-        phase = TRK_IDLE
-    az0, el0 = f.trk_az[k], f.trk_el[k]
-    for r in range(T_SIZE):
-        cur[r] = 0.0
-    cur[T_PHASE], cur[T_LEFT], cur[T_AZ], cur[T_EL], cur[T_STAR] = phase, left, az0, el0, s_now
-    if s_now >= 0:
-        _star_view(c.nav_u[s_now], c.nav_mag[s_now], C_i_b, zeta_i, sun, moon, frac, h, c, C1, sky1, meas, v, caps)
-        cur[T_LEAVE] = _leave_time(c.nav_u[s_now], C_i_b, zeta_i, p, mask, sin_min_el)
-        cur[T_SNR], cur[T_SIGMA], cur[T_INTEG] = meas[SM_SNR], meas[SM_SIGMA] / ARCSEC, meas[SM_INTEGRATION]
-        cur[T_DETECTED] = 1.0 if f.trk_detected[k] else 0.0
-        cur[T_BX], cur[T_BY], cur[T_BZ] = v[0], v[1], v[2]
-    # the candidates: every eligible star with its slew, then the K nearest in slew time
-    totals = np.full(N_NAV_STARS, np.inf)
+    totals = np.empty(N_NAV_STARS)
     keep = np.empty((N_NAV_STARS, 8))  # per star: v (3), az, el, SNR, integration, sigma
     settle = p[TP_SETTLE]
-    for s in range(N_NAV_STARS):
-        if s == s_now:
-            continue
-        az, el, ok, excluded, detected = _star_view(c.nav_u[s], c.nav_mag[s], C_i_b, zeta_i, sun, moon, frac, h, c,
-                                                    C1, sky1, meas, v, caps)
-        if not ok or excluded or not detected:
-            continue
-        n_pts, T_slew = plan_slew_kernel(p, az0, el0, az, el, sun_b, cs, moon_b, cm, points, work)
-        if n_pts > 0:
-            totals[s] = T_slew + settle
-            keep[s, 0], keep[s, 1], keep[s, 2], keep[s, 3], keep[s, 4] = v[0], v[1], v[2], az, el
-            keep[s, 5], keep[s, 6], keep[s, 7] = meas[SM_SNR], meas[SM_INTEGRATION], meas[SM_SIGMA]
-    order = np.argsort(totals, kind="mergesort")
-    n = 0
-    for r in range(K):
-        for q in range(C_SIZE):
-            cand[r, q] = 0.0
-        cand[r, C_STAR] = -1.0
-    for j in range(K):
-        s = order[j]
-        if not totals[s] < np.inf:
-            break
-        row = cand[n]
-        row[C_STAR] = s
-        row[C_BX], row[C_BY], row[C_BZ] = keep[s, 0], keep[s, 1], keep[s, 2]
-        u = c.nav_u[s]
-        for r in range(3):  # the local ENU frame: C_i^n u
-            row[C_E + r] = C_i_n[r, 0] * u[0] + C_i_n[r, 1] * u[1] + C_i_n[r, 2] * u[2]
-        row[C_MAG] = c.nav_mag[s]
-        row[C_SNR] = keep[s, 5]
-        row[C_SLEW] = totals[s]
-        row[C_INTEG] = keep[s, 6]
-        row[C_SIGMA] = keep[s, 7] / ARCSEC
-        row[C_LEAVE] = _leave_time(u, C_i_b, zeta_i, p, mask, sin_min_el)
-        row[C_AZ], row[C_EL] = keep[s, 3], keep[s, 4]
-        n += 1
-    return n
+    for k in range(n_trk):
+        # the tracker now
+        s_now = f.trk_star[k]
+        phase = f.trk_phase[k]
+        left = 0.0
+        if s_now >= 0:
+            end = f.trk_t0[k] + f.trk_slew_s[k] + f.trk_settle_s[k]
+            left = max(end - t, 0.0)
+            if phase != TRK_LOST:
+                since = t - f.trk_t0[k]
+                if since < f.trk_slew_s[k]:
+                    phase = PHASE_SLEWING
+                elif since < f.trk_slew_s[k] + f.trk_settle_s[k]:
+                    phase = PHASE_SETTLING
+                else:
+                    phase = PHASE_TRACKING
+        else:
+            phase = TRK_IDLE
+        az0, el0 = f.trk_az[k], f.trk_el[k]
+        ck = cur[k]
+        for r in range(T_SIZE):
+            ck[r] = 0.0
+        ck[T_PHASE], ck[T_LEFT], ck[T_AZ], ck[T_EL], ck[T_STAR] = phase, left, az0, el0, s_now
+        if s_now >= 0:
+            _star_view(c.nav_u[s_now], c.nav_mag[s_now], C_i_b, zeta_i, sun, moon, frac, h, c, C1, sky1, meas, v,
+                       caps)
+            ck[T_LEAVE] = _leave_time(c.nav_u[s_now], C_i_b, zeta_i, p, mask, sin_min_el)
+            ck[T_SNR], ck[T_SIGMA], ck[T_INTEG] = meas[SM_SNR], meas[SM_SIGMA] / ARCSEC, meas[SM_INTEGRATION]
+            ck[T_DETECTED] = 1.0 if f.trk_detected[k] else 0.0
+        else:
+            boresight_b(az0, el0, v)
+        ck[T_BX], ck[T_BY], ck[T_BZ] = v[0], v[1], v[2]
+        ck[T_SIG_LOS], ck[T_SIG_ACROSS] = los_sigmas(f.P, f.n_x, C_n_b, v)
+        # the candidates: every eligible star with its slew, then the K nearest in slew time
+        for s in range(N_NAV_STARS):
+            totals[s] = np.inf
+            if s == s_now:
+                continue
+            az, el, ok, excluded, detected = _star_view(c.nav_u[s], c.nav_mag[s], C_i_b, zeta_i, sun, moon, frac, h,
+                                                        c, C1, sky1, meas, v, caps)
+            if not ok or excluded or not detected:
+                continue
+            n_pts, T_slew = plan_slew_kernel(p, az0, el0, az, el, sun_b, cs, moon_b, cm, points, work)
+            if n_pts > 0:
+                totals[s] = T_slew + settle
+                keep[s, 0], keep[s, 1], keep[s, 2], keep[s, 3], keep[s, 4] = v[0], v[1], v[2], az, el
+                keep[s, 5], keep[s, 6], keep[s, 7] = meas[SM_SNR], meas[SM_INTEGRATION], meas[SM_SIGMA]
+        order = np.argsort(totals, kind="mergesort")
+        ca = cand[k]
+        for r in range(K):
+            for q in range(C_SIZE):
+                ca[r, q] = 0.0
+            ca[r, C_STAR] = -1.0
+        n = 0
+        for j in range(K):
+            s = order[j]
+            if not totals[s] < np.inf:
+                break
+            row = ca[n]
+            row[C_STAR] = s
+            row[C_BX], row[C_BY], row[C_BZ] = keep[s, 0], keep[s, 1], keep[s, 2]
+            u = c.nav_u[s]
+            for r in range(3):  # the local ENU frame: C_i^n u
+                row[C_E + r] = C_i_n[r, 0] * u[0] + C_i_n[r, 1] * u[1] + C_i_n[r, 2] * u[2]
+            row[C_MAG] = c.nav_mag[s]
+            row[C_SNR] = keep[s, 5]
+            row[C_SLEW] = totals[s]
+            row[C_INTEG] = keep[s, 6]
+            row[C_SIGMA] = keep[s, 7] / ARCSEC
+            row[C_LEAVE] = _leave_time(u, C_i_b, zeta_i, p, mask, sin_min_el)
+            row[C_AZ], row[C_EL] = keep[s, 3], keep[s, 4]
+            n += 1
+        n_cand[k] = n
 
 
 @njit(cache=True)
 def view_serial(rows, k_rec, oc, n_trk, which, K, cands, n_cands, curs):
     for i in range(rows.shape[0]):
         if which[i]:
-            for k in range(n_trk):
-                n_cands[i, k] = view_row(rows[i], k_rec[0], oc, k, K, cands[i, k], curs[i, k])
+            view_flight(rows[i], k_rec[0], oc, n_trk, K, cands[i], n_cands[i], curs[i])
 
 
 @njit(cache=True, parallel=True)
 def view_batch(rows, k_rec, oc, n_trk, which, K, cands, n_cands, curs):
     for i in prange(rows.shape[0]):
         if which[i]:
-            for k in range(n_trk):
-                n_cands[i, k] = view_row(rows[i], k_rec[0], oc, k, K, cands[i, k], curs[i, k])
+            view_flight(rows[i], k_rec[0], oc, n_trk, K, cands[i], n_cands[i], curs[i])
 
 
 @njit(cache=True)
 def command_row(f, c, oc, k, s, integration_s, sigma_arcsec, detected):
     """Command tracker k of the flight row f to slew to navigation star s now, planned at the
-    estimated attitude from the gimbal's present angles round the zones (as :func:`view_row`
+    estimated attitude from the gimbal's present angles round the zones (as :func:`view_flight`
     plans it), with the exposure the view predicted. Returns the slew plus settle time, or -1.0
     when no clear slew reaches it (the row unchanged)."""
-    C_n_b, C_i_b, C_i_n, T = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
-    zeta_i, sun, moon = np.empty(3), np.empty(3), np.empty(3)
-    t, lat, lon, h, A = estimated_frames(f, C_n_b, C_i_b, zeta_i, C_i_n, T)
-    sun_moon_estimated(f, oc.sky_on, t, lat, lon, h, A, sun, moon)
+    M = np.empty((4, 3, 3))
+    V = np.empty((5, 3))
+    t, lat, h, frac, cs, cm = _estimated_sky(f, oc, c.excl_params, M, V)
+    C_i_b, sun_b, moon_b = M[1], V[3], V[4]
     p = c.trk_params
-    sun_b, moon_b, v = np.empty(3), np.empty(3), np.empty(3)
-    cs, cm = _zones(C_i_b, zeta_i, sun, moon, h, c.excl_params, sun_b, moon_b)
+    v = np.empty(3)
     u = c.nav_u[s]
     for i in range(3):
         v[i] = C_i_b[i, 0] * u[0] + C_i_b[i, 1] * u[1] + C_i_b[i, 2] * u[2]
@@ -373,10 +393,10 @@ def predict_schedule(P, Phi, Qd, n, C_i_b, C_n_b, lat, h, seg_updates, seg_star,
     return m
 
 
-__all__ = ["slew_table", "view_row", "view_serial", "view_batch", "command_row", "los_sigmas", "predict_schedule", "update_cost",
+__all__ = ["slew_table", "view_flight", "view_serial", "view_batch", "command_row", "los_sigmas", "predict_schedule", "update_cost",
            "PredictWork", "LEAVE_STEP_S", "LEAVE_HORIZON_S", "C_SIZE", "T_SIZE", "C_STAR", "C_SLEW", "C_LEAVE",
            "C_INTEG", "C_SIGMA", "C_SNR", "C_MAG", "C_BX", "C_E", "C_AZ", "C_EL", "T_PHASE", "T_LEFT", "T_AZ", "T_EL",
-           "T_STAR", "T_LEAVE", "T_SNR", "T_SIGMA", "T_INTEG", "T_DETECTED", "T_BX"]
+           "T_STAR", "T_LEAVE", "T_SNR", "T_SIGMA", "T_INTEG", "T_DETECTED", "T_BX", "T_SIG_LOS", "T_SIG_ACROSS"]
 
 
 @njit(cache=True)
@@ -384,13 +404,11 @@ def slew_table(f, c, oc, cands, n, out):
     """out[a, b] (n x n): the slew plus settle time from candidate a's gimbal angles to candidate
     b's (the stars where they are now, at the estimated attitude, round the zones; inf where no
     clear slew), for the first n rows of cands (K, C_SIZE)."""
-    C_n_b, C_i_b, C_i_n, T = np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3)), np.empty((3, 3))
-    zeta_i, sun, moon = np.empty(3), np.empty(3), np.empty(3)
-    t, lat, lon, h, A = estimated_frames(f, C_n_b, C_i_b, zeta_i, C_i_n, T)
-    sun_moon_estimated(f, oc.sky_on, t, lat, lon, h, A, sun, moon)
+    M = np.empty((4, 3, 3))
+    V = np.empty((5, 3))
+    t, lat, h, frac, cs, cm = _estimated_sky(f, oc, c.excl_params, M, V)
+    sun_b, moon_b = V[3], V[4]
     p = c.trk_params
-    sun_b, moon_b = np.empty(3), np.empty(3)
-    cs, cm = _zones(C_i_b, zeta_i, sun, moon, h, c.excl_params, sun_b, moon_b)
     points = np.empty((MAX_PATH_POINTS, 2))
     work = np.empty((10, MAX_PATH_POINTS, 2))
     for a in range(n):

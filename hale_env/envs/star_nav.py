@@ -113,7 +113,103 @@ def make_scenario(scenario: str | ScenarioConfig, overrides: dict[str, Any]) -> 
     return load_scenario(scenario, **overrides)
 
 
-class StarNavEnv(gym.Env):
+class CoreEnv(gym.Env):
+    """A single environment over one :class:`~hale_env.envs.core.StarNavCore` of one flight (the
+    StarNav ids' and the pointing task's): the episode's reset, step and end, the masks, the state
+    and the filter's covariance. A subclass makes ``self.core``, ``self.flight = None``,
+    ``self._ended``, ``self._renderer`` and ``self._history`` in its ``__init__`` and says what its
+    renderer's history keeps (:meth:`_new_history`, :meth:`_remember`)."""
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode. ``options`` takes no keys (the scenario fixes the episode; make the
+        environment with overrides to change it): a non-empty one is a ValueError."""
+        check_reset_options(options)
+        super().reset(seed=seed)
+        self._ended = False
+        self.core.reset_flight(0, self.np_random)
+        self.flight = Flight.view(self.core.batch, 0)
+        self._history = self._new_history()
+        return self._observation(), self.core.info_reset(0)
+
+    def step(self, action):
+        if self.flight is None:
+            raise RuntimeError("call reset() before step()")
+        if self._ended or ended_by_time_limit(self):
+            raise RuntimeError(EPISODE_ENDED)
+        out = self.core.step([action], np.ones(1, dtype=bool))
+        self._ended = bool(out["terminated"][0] or out["truncated"][0])
+        info = self.core.info(0, out)
+        self._remember(info)
+        if self.render_mode == "human":
+            self.render()
+        return (self._observation(), float(out["reward"][0]), bool(out["terminated"][0]), bool(out["truncated"][0]),
+                info)
+
+    def action_masks(self) -> np.ndarray:
+        """Allowed actions now (True = allowed), the sb3-contrib convention."""
+        if self.flight is None:
+            raise RuntimeError("call reset() before action_masks()")
+        return self.core.action_masks()[0]
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_renderer"] = None  # matplotlib's canvas does not copy; it is drawn again on demand
+        return d
+
+    # --- save and restore ------------------------------------------------------------------------
+
+    def get_state(self) -> dict[str, Any]:
+        """The episode's state: the flight's row and random streams, the environment's
+        per-episode values and its generator (small and picklable). :meth:`set_state` puts it
+        back; the continuation is bit-identical."""
+        if self.flight is None:
+            raise RuntimeError("call reset() before get_state()")
+        return {"core": self.core.get_state(0), "history": {k: list(v) for k, v in self._history.items()},
+                "ended": self._ended}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Put back what :meth:`get_state` returned (from this environment or a copy of it)."""
+        self.core.set_state(0, state["core"], self.np_random)
+        self.flight = Flight.view(self.core.batch, 0)
+        self._history = {k: list(v) for k, v in state["history"].items()}
+        self._ended = bool(state["ended"])
+
+    # --- the aircraft's own view -----------------------------------------------------------------
+
+    @property
+    def steps(self) -> int:
+        """Decisions taken in this episode."""
+        return int(self.core.steps[0])
+
+    @property
+    def start(self) -> dict:
+        """The episode's drawn start (utc, lat_deg, lon_deg, heading_deg, altitude_m)."""
+        return self.core.starts[0]
+
+    def filter_covariance(self) -> np.ndarray:
+        """The navigator's own error covariance now: its Kalman filter's P, (n, n), n the filter's
+        states (15, or 21 with the wandering biases; :mod:`hale_env.nav.kalman` orders them), a
+        copy. What the aircraft believes of its errors, never the truth's errors."""
+        if self.flight is None:
+            raise RuntimeError("call reset() first")
+        return self.flight.P.copy()
+
+    def _observation(self) -> np.ndarray:
+        return self.core.observations()[0][0]
+
+    def _new_history(self) -> dict[str, list]:
+        raise NotImplementedError
+
+    def _remember(self, info: dict) -> None:
+        raise NotImplementedError
+
+
+class StarNavEnv(CoreEnv):
     """Star-sensor pointing for a HALE UAV: which sensors to run, which manoeuvre to fly.
 
     Description
@@ -249,38 +345,11 @@ class StarNavEnv(gym.Env):
 
     # --- gymnasium API ------------------------------------------------------------------------
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Start an episode. ``options`` takes no keys (the scenario fixes the episode; make the
-        environment with overrides to change it): a non-empty one is a ValueError."""
-        check_reset_options(options)
-        super().reset(seed=seed)
-        self._ended = False
-        self.core.reset_flight(0, self.np_random)
-        self.flight = Flight.view(self.core.batch, 0)
-        self._history = {k: [] for k in ("t", "error", "stars", "cost", "active")}
-        return self._observation(), self.core.info_reset(0)
-
-    def step(self, action):
-        if self.flight is None:
-            raise RuntimeError("call reset() before step()")
-        if self._ended or ended_by_time_limit(self):
-            raise RuntimeError(EPISODE_ENDED)
-        out = self.core.step([action], np.ones(1, dtype=bool))
-        self._ended = bool(out["terminated"][0] or out["truncated"][0])
-        info = self.core.info(0, out)
-        self._remember(info)
-        if self.render_mode == "human":
-            self.render()
-        return (self._observation(), float(out["reward"][0]), bool(out["terminated"][0]), bool(out["truncated"][0]),
-                info)
-
     def action_masks(self) -> np.ndarray:
         """Allowed actions now (True = allowed), the sb3-contrib convention: the sensor sets
         with no sensor predicted inside an exclusion zone (all sets if every one has), climb and
         descend inside the altitude envelope."""
-        if self.flight is None:
-            raise RuntimeError("call reset() before action_masks()")
-        return self.core.action_masks()[0]
+        return super().action_masks()
 
     def render(self):
         if self.render_mode is None:
@@ -296,45 +365,7 @@ class StarNavEnv(gym.Env):
             return None
         return frame
 
-    def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self):
-        d = dict(self.__dict__)
-        d["_renderer"] = None  # matplotlib's canvas does not copy; it is drawn again on demand
-        return d
-
-    # --- save and restore ------------------------------------------------------------------------
-
-    def get_state(self) -> dict[str, Any]:
-        """The episode's state: the flight's row and random streams, the environment's
-        per-episode values and its generator (small and picklable). :meth:`set_state` puts it
-        back; the continuation is bit-identical."""
-        if self.flight is None:
-            raise RuntimeError("call reset() before get_state()")
-        return {"core": self.core.get_state(0), "history": {k: list(v) for k, v in self._history.items()},
-                "ended": self._ended}
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        """Put back what :meth:`get_state` returned (from this environment or a copy of it)."""
-        self.core.set_state(0, state["core"], self.np_random)
-        self.flight = Flight.view(self.core.batch, 0)
-        self._history = {k: list(v) for k, v in state["history"].items()}
-        self._ended = bool(state["ended"])
-
     # --- the aircraft's own view (for hand-written policies: never the truth) ----------------------
-
-    @property
-    def steps(self) -> int:
-        """Decisions taken in this episode."""
-        return int(self.core.steps[0])
-
-    @property
-    def start(self) -> dict:
-        """The episode's drawn start (utc, lat_deg, lon_deg, heading_deg, altitude_m)."""
-        return self.core.starts[0]
 
     @property
     def ephemeris(self):
@@ -385,14 +416,6 @@ class StarNavEnv(gym.Env):
             raise RuntimeError("call reset() first")
         return self.core.position_sigma_m(0)
 
-    def filter_covariance(self) -> np.ndarray:
-        """The navigator's own error covariance now: its Kalman filter's P, (n, n), n the filter's
-        states (15, or 21 with the wandering biases; :mod:`hale_env.nav.kalman` orders them), a
-        copy. What the aircraft believes of its errors, never the truth's errors."""
-        if self.flight is None:
-            raise RuntimeError("call reset() first")
-        return self.flight.P.copy()
-
     @property
     def star_sensors(self) -> StarSensors:
         """The sensors (installation, catalogue, index) the aircraft carries."""
@@ -403,9 +426,6 @@ class StarNavEnv(gym.Env):
     def _predicted_sky(self) -> np.ndarray:
         return self.core.predicted_sky()[0]
 
-    def _observation(self) -> np.ndarray:
-        return self.core.observations()[0][0]
-
     @property
     def _last(self):
         """The last interval's record (None before the first step)."""
@@ -413,6 +433,9 @@ class StarNavEnv(gym.Env):
 
         n = int(self.core.n_last[0])
         return None if n == 0 else FlightRecord(self.core.last[0, :n])
+
+    def _new_history(self) -> dict[str, list]:
+        return {k: [] for k in ("t", "error", "stars", "cost", "active")}
 
     def _remember(self, info: dict) -> None:
         """What the renderer's history shows (its last HISTORY_ROWS decisions)."""
@@ -507,5 +530,5 @@ class StarNavJointEnv(StarNavEnv):
         super().__init__(scenario, "joint", render_mode, **overrides)
 
 
-__all__ = ["StarNavEnv", "StarNavSensorsEnv", "StarNavManoeuvreEnv", "StarNavJointEnv", "OBSERVATION_LAYOUT",
+__all__ = ["CoreEnv", "StarNavEnv", "StarNavSensorsEnv", "StarNavManoeuvreEnv", "StarNavJointEnv", "OBSERVATION_LAYOUT",
            "N_OBS", "MANOEUVRES", "N_MANOEUVRES", "HOLD_ROUTE", "sensor_sets"]

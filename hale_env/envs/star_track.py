@@ -26,9 +26,9 @@ from .actions import is_integer
 from .core import StarNavCore
 from .observation import N_OBS, OBSERVATION_LAYOUT, layout_table, observation_bounds
 from .pointing import (C_BX, C_E, C_INTEG, C_LEAVE, C_MAG, C_SIGMA, C_SIZE, C_SLEW, C_SNR, C_STAR, LEAVE_HORIZON_S,
-                       T_AZ, T_BX, T_DETECTED, T_EL, T_LEAVE, T_LEFT, T_PHASE, T_SIZE, T_SNR, T_STAR, command_row,
-                       los_sigmas, view_batch, view_serial)
-from .star_nav import (EPISODE_ENDED, check_reset_options, ended_by_time_limit, make_scenario)
+                       T_AZ, T_DETECTED, T_EL, T_LEAVE, T_LEFT, T_PHASE, T_SIG_ACROSS, T_SIG_LOS, T_SIZE, T_SNR,
+                       T_STAR, command_row, view_batch, view_serial)
+from .star_nav import CoreEnv, make_scenario
 from ..units import ARCSEC
 
 PHASES = ("idle", "slewing", "settling", "tracking", "lost")  # the one-hot order (phase code + 1)
@@ -172,7 +172,7 @@ class StarTrackCore(StarNavCore):
 
     def view(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(candidates (N, T, K, C_SIZE), their counts (N, T), the trackers' states (N, T, T_SIZE))
-        of every flight now (:func:`hale_env.envs.pointing.view_row`), computed once per change."""
+        of every flight now (:func:`hale_env.envs.pointing.view_flight`), computed once per change."""
         if self._view_version != self.batch.version:
             which = np.ones(self.n, dtype=bool)
             (view_batch if self.parallel else view_serial)(self.batch.rows, self._k_rec, self.onboard.consts,
@@ -197,19 +197,8 @@ class StarTrackCore(StarNavCore):
         trk[:, :, 9] = has & (curs[:, :, T_DETECTED] > 0.5)
         trk[:, :, 10] = np.where(has, curs[:, :, T_LEAVE] / LEAVE_HORIZON_S, 0.0)
         trk[:, :, 11] = np.where(has, np.log10(np.maximum(curs[:, :, T_SNR], 1e-3)), -3.0)
-        rows = self.batch.rows
-        n_x = int(rows[0]["n_x"])
-        for i in range(N):
-            C_n_b = self.onboard.frames(rows[i]).C_n_b
-            for k in range(T):
-                if has[i, k]:
-                    v = curs[i, k, T_BX:T_BX + 3]
-                else:
-                    az, el = curs[i, k, T_AZ], curs[i, k, T_EL]
-                    v = np.array([math.cos(el) * math.sin(az), math.cos(el) * math.cos(az), math.sin(el)])
-                a, c = los_sigmas(rows[i]["P"], n_x, C_n_b, np.ascontiguousarray(v))
-                trk[i, k, 12] = math.log10(max(a / ARCSEC, 1e-4))
-                trk[i, k, 13] = math.log10(max(c / ARCSEC, 1e-4))
+        trk[:, :, 12] = np.log10(np.maximum(curs[:, :, T_SIG_LOS] / ARCSEC, 1e-4))
+        trk[:, :, 13] = np.log10(np.maximum(curs[:, :, T_SIG_ACROSS] / ARCSEC, 1e-4))
         cand = np.zeros((N, T, K, N_CANDIDATE_OBS))
         valid = np.arange(K)[None, None, :] < n_cands[:, :, None]
         cand[..., 0] = valid
@@ -329,7 +318,7 @@ class StarTrackCore(StarNavCore):
         self._view_version = -1
 
 
-class StarTrackEnv(gym.Env):
+class StarTrackEnv(CoreEnv):
     """The pointing task: which star a gimballed narrow-field tracker looks at next.
 
     Description
@@ -417,39 +406,15 @@ class StarTrackEnv(gym.Env):
         self._renderer = None
         self._history: dict[str, list] = {}
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        check_reset_options(options)
-        super().reset(seed=seed)
-        self._ended = False
-        self.core.reset_flight(0, self.np_random)
-        self.flight = Flight.view(self.core.batch, 0)
-        self._history = {"t": [], "error": [], "path": []}
-        info = self.core.info_reset(0)
-        return self.core.observations()[0][0], info
+    def _new_history(self) -> dict[str, list]:
+        return {"t": [], "error": []}
 
-    def step(self, action):
-        if self.flight is None:
-            raise RuntimeError("call reset() before step()")
-        if self._ended or ended_by_time_limit(self):
-            raise RuntimeError(EPISODE_ENDED)
-        out = self.core.step([action], np.ones(1, dtype=bool))
-        self._ended = bool(out["terminated"][0] or out["truncated"][0])
-        info = self.core.info(0, out)
+    def _remember(self, info: dict) -> None:
+        """What the frame's error history shows."""
         self._history["t"].append(info["time_s"])
         self._history["error"].append(info["horizontal_error_m"])
-        return (self.core.observations()[0][0], float(out["reward"][0]), bool(out["terminated"][0]),
-                bool(out["truncated"][0]), info)
-
-    def action_masks(self) -> np.ndarray:
-        if self.flight is None:
-            raise RuntimeError("call reset() before action_masks()")
-        return self.core.action_masks()[0]
 
     # --- the aircraft's own view (for hand-written policies: never the truth) ---------------------
-
-    @property
-    def steps(self) -> int:
-        return int(self.core.steps[0])
 
     def candidates(self) -> list[list[dict[str, Any]]]:
         """Per tracker, its candidates now as dicts (star, name, magnitude, slew_s, integration_s,
@@ -477,23 +442,6 @@ class StarTrackEnv(gym.Env):
             raise RuntimeError("call reset() first")
         return self.core.batch.tracker_state(0)
 
-    def filter_covariance(self) -> np.ndarray:
-        if self.flight is None:
-            raise RuntimeError("call reset() first")
-        return self.flight.P.copy()
-
-    def get_state(self) -> dict[str, Any]:
-        if self.flight is None:
-            raise RuntimeError("call reset() before get_state()")
-        return {"core": self.core.get_state(0), "ended": self._ended,
-                "history": {k: list(v) for k, v in self._history.items()}}
-
-    def set_state(self, state: dict[str, Any]) -> None:
-        self.core.set_state(0, state["core"], self.np_random)
-        self.flight = Flight.view(self.core.batch, 0)
-        self._ended = bool(state["ended"])
-        self._history = {k: list(v) for k, v in state["history"].items()}
-
     def render(self):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
@@ -503,10 +451,6 @@ class StarTrackEnv(gym.Env):
         if self.flight is None:
             raise RuntimeError("call reset() before render()")
         return draw_track(self)
-
-    def close(self):
-        self._renderer = None
-
 
 StarTrackEnv.__doc__ = StarTrackEnv.__doc__.replace("{OBS_TABLE}", layout_table(track_layout(1, 10)))
 

@@ -38,7 +38,7 @@ from ..sim.imu import imu_measure
 from ..sim.sensor_sky import SK_EXCLUDED, SK_IN_MOON, SK_IN_SUN, SK_LOW, SK_MAG, sensor_sky_kernel
 from ..sim.star_sensor import field_cones, observe_cached, perturb_direction_kernel, refresh_candidates
 from ..sim.star_sensor import apparent_offset
-from ..sim.tracker import (PHASE_TRACKING, TP_ACCEL, TP_RATE, gimbal_angles, in_field_of_regard,
+from ..sim.tracker import (PHASE_TRACKING, TP_ACCEL, TP_RATE, boresight_b, gimbal_angles, in_field_of_regard,
                            measurements_completed, path_point, tracker_phase)
 from .state import TRK_IDLE, TRK_LOST
 from ..sim.trajectory import S_POS, S_T, S_VEL, segment_index, truth_C_b_n, truth_imu_step
@@ -458,15 +458,6 @@ def _refract_about(u, zeta, A, B, out):
         out[r] = alpha * u[r] + beta * zeta[r]
 
 
-@njit(cache=True, inline="always")
-def _boresight_i(az, el, C_ib, out):
-    """The unit boresight in i of a gimbal at (az, el) (in b) under the attitude C_i^b."""
-    ce = math.cos(el)
-    b0, b1, b2 = ce * math.sin(az), ce * math.cos(az), math.sin(el)
-    for r in range(3):
-        out[r] = C_ib[0, r] * b0 + C_ib[1, r] * b1 + C_ib[2, r] * b2
-
-
 @njit(cache=True)
 def tracker_epoch(f, w, c, rng_tracker, P, rec):
     """The gimballed trackers at the update epoch (after :func:`star_epoch`, whose frames and sky
@@ -501,8 +492,7 @@ def tracker_epoch(f, w, c, rng_tracker, P, rec):
         for r in range(3):
             C_i_s[k, 2, r] = zeta_i[r]  # a harmless boresight for a tracker not tracking
         if s < 0:
-            f.trk_phase[k] = TRK_IDLE
-            _boresight_i(f.trk_az[k], f.trk_el[k], C_ib_true, C_i_s[k, 2])
+            f.trk_phase[k] = TRK_IDLE  # stowed, shutter closed: no zone to record
             continue
         since = t - f.trk_t0[k]
         phase = tracker_phase(since, f.trk_slew_s[k], f.trk_settle_s[k])
@@ -510,7 +500,11 @@ def tracker_epoch(f, w, c, rng_tracker, P, rec):
             path_point(f.trk_points[k], f.trk_n_points[k], since, p[TP_RATE], p[TP_ACCEL], g)
             f.trk_az[k], f.trk_el[k] = g[0], g[1]
             f.trk_phase[k] = phase
-            _boresight_i(g[0], g[1], C_ib_true, C_i_s[k, 2])  # where the slew points it (the zones' record)
+            # where the slew points it, in i (the zones' record): C_i^b^T times the boresight in b
+            d_b = w.trk_u_r[0]  # scratch here: pass 2 fills it
+            boresight_b(g[0], g[1], d_b)
+            for r in range(3):
+                C_i_s[k, 2, r] = C_ib_true[0, r] * d_b[0] + C_ib_true[1, r] * d_b[1] + C_ib_true[2, r] * d_b[2]
             continue
         _refract_about(c.nav_u[s], zeta_i, A_t, B_t, C_i_s[k, 2])
         f.trk_phase[k] = PHASE_TRACKING
