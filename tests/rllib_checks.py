@@ -60,7 +60,7 @@ def test_the_checkpoint_evaluates_through_the_cli(trained, tmp_path, capsys):
     out = tmp_path / "eval.json"
     assert cli_main(["evaluate", "--env", "StarNav-v0", "--scenario", "day-cruise", "--override", "episode_s=3600",
                      "--policies", f"fixed,rllib={trained}", "--episodes", "2", "--json", str(out),
-                     "--out", str(tmp_path), "--no-plot", "--no-progress"]) == 0
+                     "--out", str(tmp_path), "--no-plot", "--no-progress", "--trust-model"]) == 0
     summary = json.loads(out.read_text())
     entry = summary["policies"]["rllib"]
     assert entry["episodes"] == 2
@@ -139,7 +139,7 @@ def test_the_wrong_env_id_is_a_clear_error(trained, capsys):
     with pytest.raises(ValueError, match=r"trained on hale_env/StarNav-v0, not on hale_env/StarNavManoeuvre-v0"):
         RLlibPolicy.load(trained, env, trust=True)
     assert cli_main(["evaluate", "--env", "StarNavManoeuvre-v0", "--scenario", "day-cruise", "--policies",
-                     f"rllib={trained}", "--episodes", "1", "--no-plot", "--no-progress"]) == 2
+                     f"rllib={trained}", "--episodes", "1", "--no-plot", "--no-progress", "--trust-model"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "not on hale_env/StarNavManoeuvre-v0" in err[0]
 

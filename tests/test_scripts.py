@@ -141,7 +141,8 @@ def test_ars_sky_scorer_searches_validates_and_evaluates_a_tiny_case(tmp_path):
               "--validate-every", "1", "--validation-seeds", "2", "--episodes", "2", "--episode-s", "180",
               "--out", out_dir)
     assert re.search(r"^iteration 2/2 .*validation", out, re.M) and "chosen: iteration" in out
-    assert files_under(tmp_path) == {"ars/ars.json", "ars/evaluation.json", "ars/evaluation.csv"}
+    assert files_under(tmp_path) == {"ars/ars.json", "ars/evaluation.json", "ars/evaluation.csv",
+                                     "ars/evaluation.episodes.jsonl"}  # the evaluation's per-episode journal
     log = json.loads((out_dir / "ars.json").read_text())
     assert [it["iteration"] for it in log["iterations"]] == [0, 1]
     assert [v["iteration"] for v in log["validations"]] == [-1, 0, 1] and log["validations"][0]["minus_start"] == 0.0

@@ -393,7 +393,7 @@ def predict_schedule(P, Phi, Qd, n, C_i_b, C_n_b, lat, h, seg_updates, seg_star,
     return m
 
 
-__all__ = ["slew_table", "view_flight", "view_serial", "view_batch", "command_row", "los_sigmas", "predict_schedule", "update_cost",
+__all__ = ["command_batch", "slew_table", "view_flight", "view_serial", "view_batch", "command_row", "los_sigmas", "predict_schedule", "update_cost",
            "PredictWork", "LEAVE_STEP_S", "LEAVE_HORIZON_S", "C_SIZE", "T_SIZE", "C_STAR", "C_SLEW", "C_LEAVE",
            "C_INTEG", "C_SIGMA", "C_SNR", "C_MAG", "C_BX", "C_E", "C_AZ", "C_EL", "T_PHASE", "T_LEFT", "T_AZ", "T_EL",
            "T_STAR", "T_LEAVE", "T_SNR", "T_SIGMA", "T_INTEG", "T_DETECTED", "T_BX", "T_SIG_LOS", "T_SIG_ACROSS"]
@@ -419,3 +419,17 @@ def slew_table(f, c, oc, cands, n, out):
             m, T_slew = plan_slew_kernel(p, cands[a, C_AZ], cands[a, C_EL], cands[b, C_AZ], cands[b, C_EL], sun_b, cs,
                                          moon_b, cm, points, work)
             out[a, b] = T_slew + p[TP_SETTLE] if m > 0 else np.inf
+
+
+@njit(cache=True)
+def command_batch(rows, k_rec, oc, chosen, cands, out):
+    """The slews the actions ``chosen`` (N, T: 0 keep, k candidate k - 1 of ``cands``) command, flight
+    by flight (:func:`command_row`); out (N, T): each slew's total time, 0 for keep, -1 where no
+    clear slew reached the star (that tracker's row unchanged)."""
+    for i in range(chosen.shape[0]):
+        for k in range(chosen.shape[1]):
+            a = chosen[i, k]
+            out[i, k] = 0.0
+            if a > 0:
+                c = cands[i, k, a - 1]
+                out[i, k] = command_row(rows[i], k_rec[0], oc, k, int(c[C_STAR]), c[C_INTEG], c[C_SIGMA], True)

@@ -27,7 +27,7 @@ from .core import StarNavCore
 from .observation import N_OBS, OBSERVATION_LAYOUT, layout_table, observation_bounds
 from .pointing import (C_BX, C_E, C_INTEG, C_LEAVE, C_MAG, C_SIGMA, C_SIZE, C_SLEW, C_SNR, C_STAR, LEAVE_HORIZON_S,
                        T_AZ, T_DETECTED, T_EL, T_LEAVE, T_LEFT, T_PHASE, T_SIG_ACROSS, T_SIG_LOS, T_SIZE, T_SNR,
-                       T_STAR, command_row, view_batch, view_serial)
+                       T_STAR, command_batch, view_batch, view_serial)
 from .star_nav import CoreEnv, make_scenario
 from ..units import ARCSEC
 
@@ -123,9 +123,16 @@ class TrackActions:
 
     def decode_batch(self, actions, which: np.ndarray) -> np.ndarray:
         which = np.asarray(which, dtype=bool)
-        out = np.zeros((which.shape[0], self.n_trackers), dtype=np.int64)
+        N, T = which.shape[0], self.n_trackers
+        out = np.zeros((N, T), dtype=np.int64)
         if actions is None or np.ndim(actions) == 0:
-            raise ValueError(f"step() needs one action per env ({which.shape[0]}), got {actions!r}")
+            raise ValueError(f"step() needs one action per env ({N}), got {actions!r}")
+        if (isinstance(actions, np.ndarray) and np.issubdtype(actions.dtype, np.integer)
+                and actions.shape in (((N,),) if T == 1 else ((N, T),))):
+            a = actions.reshape(N, T).astype(np.int64)
+            if np.all((a[which] >= 0) & (a[which] <= self.K)):  # the whole batch at once
+                out[which] = a[which]
+                return out
         for i in np.flatnonzero(which):
             out[i] = self.decode(actions[i])
         return out
@@ -151,7 +158,10 @@ class StarTrackCore(StarNavCore):
         self._view_version = -1
         self._k_rec = self.batch.consts.k
         self.measured = np.zeros((self.n, self.n_trackers), dtype=np.int64)  # the last interval's measurements
+        # each flight's (Phi, Qd) of its last update once read (transition), and whether its work row
+        # still holds them (a step leaves them there; a reset, a set_state or another flight's dry run not)
         self.transitions: list[tuple[np.ndarray, np.ndarray] | None] = [None] * self.n
+        self._work_valid = np.zeros(self.n, dtype=bool)
         self._low = np.array([r[1] for r in self.layout[N_OBS:]], dtype=np.float32).astype(np.float64)
         self._high = np.array([r[2] for r in self.layout[N_OBS:]], dtype=np.float32).astype(np.float64)
 
@@ -165,6 +175,7 @@ class StarTrackCore(StarNavCore):
         start = super().reset_flight(i, rng)
         self.measured[i] = 0
         self.transitions[i] = None
+        self._work_valid[i] = False
         self._view_version = -1
         return start
 
@@ -235,26 +246,25 @@ class StarTrackCore(StarNavCore):
         which = np.asarray(which, dtype=bool)
         chosen = self.track_actions.decode_batch(actions, which)
         cands, n_cands, curs = self.view()
-        slewed = np.zeros((self.n, self.n_trackers), dtype=bool)
-        for i in np.flatnonzero(which):
-            for k in range(self.n_trackers):
+        chosen[~which] = 0
+        slewed = chosen > 0
+        phase, left = curs[:, :, T_PHASE], curs[:, :, T_LEFT]
+        for bad, why in ((slewed & (phase == PHASE_SLEWING), "slewing"), (slewed & (chosen > n_cands), "count")):
+            if bad.any():
+                i, k = (int(x) for x in np.argwhere(bad)[0])
                 a = int(chosen[i, k])
-                if a == 0:
-                    continue
-                if curs[i, k, T_PHASE] == PHASE_SLEWING:
+                if why == "slewing":
                     raise ValueError(f"flight {i}, tracker {k}: action {a} slews, but the tracker is slewing for "
-                                     f"{curs[i, k, T_LEFT]:.3g} s more: only 0 (keep) is allowed (action_masks())")
-                if a > n_cands[i, k]:
-                    raise ValueError(f"flight {i}, tracker {k}: action {a} names candidate {a - 1}, but only "
-                                     f"{n_cands[i, k]} are listed now: 0 (keep) or 1-{n_cands[i, k]} "
-                                     "(action_masks())")
-                c = cands[i, k, a - 1]
-                T_total = command_row(self.batch.rows[i], self._k_rec[0], self.onboard.consts, k, int(c[C_STAR]),
-                                      float(c[C_INTEG]), float(c[C_SIGMA]), True)
-                if T_total < 0:  # the view planned this slew a moment ago on the same estimate
-                    raise RuntimeError(f"flight {i}, tracker {k}: the slew to {STAR_NAMES[int(c[C_STAR])]} the view "
-                                       "planned is not clear now")
-                slewed[i, k] = True
+                                     f"{left[i, k]:.3g} s more: only 0 (keep) is allowed (action_masks())")
+                raise ValueError(f"flight {i}, tracker {k}: action {a} names candidate {a - 1}, but only "
+                                 f"{n_cands[i, k]} are listed now: 0 (keep) or 1-{n_cands[i, k]} (action_masks())")
+        if slewed.any():
+            totals = np.empty(chosen.shape)
+            command_batch(self.batch.rows, self._k_rec, self.onboard.consts, chosen, cands, totals)
+            if np.any(totals < 0.0):  # the view planned these slews a moment ago on the same estimate
+                i, k = (int(x) for x in np.argwhere(totals < 0.0)[0])
+                star = STAR_NAMES[int(cands[i, k, chosen[i, k] - 1, C_STAR])]
+                raise RuntimeError(f"flight {i}, tracker {k}: the slew to {star} the view planned is not clear now")
         out = super().step(np.zeros(self.n, dtype=np.int64), which)
         # the trackers' zones (the cost channel) and measurements of the interval
         rec = self.batch.tracker_records
@@ -269,14 +279,17 @@ class StarTrackCore(StarNavCore):
         out["cost"] = out["cost"] + added
         out["reward"] = out["reward"] - self.scenario.reward.cost_weight * added
         out["slewed"] = slewed
-        for i in np.flatnonzero(which):
-            self.transitions[i] = self.batch.last_transition(i)
+        for i in np.flatnonzero(which):  # the flight's work row now holds its last update's Phi, Qd
+            self.transitions[i] = None
+        self._work_valid[which] = True
         return out
 
     def transition(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """(Phi, Qd), (n, n): the filter's transition and process noise over one update of flight i,
         those of its last update (at the episode's start, of a copy flown one update and put back):
         what :func:`hale_env.envs.pointing.predict_schedule` holds over its horizon."""
+        if self.transitions[i] is None and self._work_valid[i]:
+            self.transitions[i] = self.batch.last_transition(i)
         if self.transitions[i] is None:
             state = self.batch.get_state(i)
             which = np.zeros(self.n, dtype=bool)
@@ -290,6 +303,7 @@ class StarTrackCore(StarNavCore):
             self.transitions[i] = self.batch.last_transition(i)
             self.batch.set_state(i, state)
             self.alt_cmd[i], self.route_alt_offset[i] = alt_cmd, offset
+            self._work_valid[i] = False
         return self.transitions[i]
 
     def info(self, i: int, out: dict[str, Any]) -> dict[str, Any]:
@@ -305,7 +319,7 @@ class StarTrackCore(StarNavCore):
 
     def get_state(self, i: int) -> dict[str, Any]:
         state = super().get_state(i)
-        tr = self.transitions[i]
+        tr = self.transition(i) if self.transitions[i] is not None or self._work_valid[i] else None
         state["transition"] = None if tr is None else (tr[0].copy(), tr[1].copy())
         state["measured"] = self.measured[i].copy()
         return state
@@ -314,6 +328,7 @@ class StarTrackCore(StarNavCore):
         super().set_state(i, state, rng)
         tr = state["transition"]
         self.transitions[i] = None if tr is None else (tr[0].copy(), tr[1].copy())
+        self._work_valid[i] = False  # the work row holds whatever was flown last, not this state's
         self.measured[i] = state["measured"]
         self._view_version = -1
 

@@ -162,7 +162,7 @@ ARCSEC2_PER_SR = (1.0 / ARCSEC) ** 2  # 4.25e10
 FWHM_PER_SIGMA = 2.0 * math.sqrt(2.0 * math.log(2.0))  # 2.3548
 AIRY_FWHM_PER_LAMBDA_D = 1.029  # the Airy disc's FWHM in lambda / D (Born & Wolf, Principles of Optics, 8.5.2)
 PATH_MARGIN = 0.1 * DEG  # the path test's sampling margin (module docstring)
-PATH_COARSE = 2.0 * DEG  # the coarse samples' spacing in the boresight's motion (path_clear)
+BOUND_DEPTH = 6  # the halvings of a leg path_clear's bound tries before it samples
 MAX_PATH_POINTS = 4  # start, up to two waypoints, target
 
 PHASE_SLEWING, PHASE_SETTLING, PHASE_TRACKING = 0, 1, 2
@@ -476,6 +476,57 @@ def boresight_b(az, el, out):
     out[2] = math.sin(el)
 
 
+@njit(cache=True, inline="always")
+def _angle(d, v):
+    return math.acos(min(1.0, max(-1.0, d[0] * v[0] + d[1] * v[1] + d[2] * v[2])))
+
+
+@njit(cache=True)
+def _legs_clear_by_bound(points, n, w, a, sun_b, z_sun, moon_b, z_moon):
+    """True when every point of the path lies farther than z_sun from sun_b and z_moon from moon_b
+    (a negative z: no zone), proven without samples: along a stretch of a leg whose axes turn by dA
+    and dE (each monotonically: an axis's profile never turns back) the boresight moves by at most
+    L = |dE| + c |dA| of arc, c the largest cos(elevation) on it, so each of its points lies within
+    L / 2 of one of its ends; a stretch whose two ends are farther out than L / 2 is clear, and one
+    that is not is halved, BOUND_DEPTH times at most. False: not proven (the caller samples)."""
+    d = np.empty(3)
+    # a stack of stretches: (t0, t1, A0, E0, A1, E1, sun angle 0, 1, moon angle 0, 1, depth)
+    stack = np.empty((2 * BOUND_DEPTH + 2, 11))
+    for k in range(n - 1):
+        A0, E0 = points[k, 0], points[k, 1]
+        dA, dE = points[k + 1, 0] - A0, points[k + 1, 1] - E0
+        T = slew_time(dA, dE, w, a)
+        boresight_b(A0, E0, d)
+        s0, m0 = _angle(d, sun_b), _angle(d, moon_b)
+        boresight_b(points[k + 1, 0], points[k + 1, 1], d)
+        s1, m1 = _angle(d, sun_b), _angle(d, moon_b)
+        stack[0, 0], stack[0, 1], stack[0, 2], stack[0, 3] = 0.0, T, A0, E0
+        stack[0, 4], stack[0, 5], stack[0, 6], stack[0, 7] = points[k + 1, 0], points[k + 1, 1], s0, s1
+        stack[0, 8], stack[0, 9], stack[0, 10] = m0, m1, 0.0
+        top = 1
+        while top > 0:
+            top -= 1
+            t0, t1, a0, e0, a1, e1 = stack[top, 0], stack[top, 1], stack[top, 2], stack[top, 3], stack[top, 4], \
+                stack[top, 5]
+            sa, sb, ma, mb, depth = stack[top, 6], stack[top, 7], stack[top, 8], stack[top, 9], stack[top, 10]
+            c_max = 1.0 if e0 * e1 <= 0.0 else math.cos(min(abs(e0), abs(e1)))
+            half = 0.5 * (abs(e1 - e0) + c_max * abs(a1 - a0))
+            if (z_sun < 0.0 or min(sa, sb) - half > z_sun) and (z_moon < 0.0 or min(ma, mb) - half > z_moon):
+                continue
+            if depth >= BOUND_DEPTH:
+                return False
+            tm = 0.5 * (t0 + t1)
+            am, em = A0 + axis_displacement(tm, dA, w, a), E0 + axis_displacement(tm, dE, w, a)
+            boresight_b(am, em, d)
+            sm, mm = _angle(d, sun_b), _angle(d, moon_b)
+            for row in ((t0, tm, a0, e0, am, em, sa, sm, ma, mm), (tm, t1, am, em, a1, e1, sm, sb, mm, mb)):
+                for c in range(10):
+                    stack[top, c] = row[c]
+                stack[top, 10] = depth + 1.0
+                top += 1
+    return True
+
+
 @njit(cache=True)
 def path_clear(points, n, w, a, sun_b, cos_sun, moon_b, cos_moon):
     """True when no point of the path through points[0..n-1] comes within a zone: the sun's
@@ -485,43 +536,13 @@ def path_clear(points, n, w, a, sun_b, cos_sun, moon_b, cos_moon):
     from the body ever decreasing."""
     g = np.empty(2)
     d = np.empty(3)
-    # first a sufficient test that needs no samples: along a leg that turns the axes by dA and dE
-    # the boresight moves by at most |dA| + |dE| of arc, so when the start lies farther than the
-    # whole path's arc plus the margin outside both zones, every point of the path (every sample
-    # below) lies outside them
-    arc = 0.0
-    for r in range(n - 1):
-        arc += abs(points[r + 1, 0] - points[r, 0]) + abs(points[r + 1, 1] - points[r, 1])
-    boresight_b(points[0, 0], points[0, 1], d)
-    far = True
-    if cos_sun <= 1.0:
-        far = math.acos(min(1.0, max(-1.0, d[0] * sun_b[0] + d[1] * sun_b[1] + d[2] * sun_b[2]))) - arc > \
-            math.acos(min(cos_sun, 1.0)) + PATH_MARGIN
-    if far and cos_moon <= 1.0:
-        far = math.acos(min(1.0, max(-1.0, d[0] * moon_b[0] + d[1] * moon_b[1] + d[2] * moon_b[2]))) - arc > \
-            math.acos(min(cos_moon, 1.0)) + PATH_MARGIN
-    if far:
+    # first a sufficient test that needs no samples (:func:`_legs_clear_by_bound`); what it cannot
+    # prove clear, the samples decide
+    z_sun = math.acos(min(cos_sun, 1.0)) + PATH_MARGIN if cos_sun <= 1.0 else -1.0
+    z_moon = math.acos(min(cos_moon, 1.0)) + PATH_MARGIN if cos_moon <= 1.0 else -1.0
+    if _legs_clear_by_bound(points, n, w, a, sun_b, z_sun, moon_b, z_moon):
         return True
     T = path_time(points, n, w, a)
-    # then coarse samples, PATH_COARSE apart in the boresight's motion at most: every point lies
-    # within PATH_COARSE / 2 of one, so when each is that much farther out than the margin, every
-    # fine sample below would be outside too
-    step_c = PATH_COARSE / (math.sqrt(2.0) * w)
-    m_c = max(int(math.ceil(T / step_c)) + 1, 2)
-    cc_sun = math.cos(min(math.acos(min(cos_sun, 1.0)) + PATH_MARGIN + 0.5 * PATH_COARSE, math.pi)) \
-        if cos_sun <= 1.0 else 2.0
-    cc_moon = math.cos(min(math.acos(min(cos_moon, 1.0)) + PATH_MARGIN + 0.5 * PATH_COARSE, math.pi)) \
-        if cos_moon <= 1.0 else 2.0
-    coarse_clear = True
-    for k in range(m_c):
-        path_point(points, n, T * k / (m_c - 1), w, a, g)
-        boresight_b(g[0], g[1], d)
-        if (d[0] * sun_b[0] + d[1] * sun_b[1] + d[2] * sun_b[2] > cc_sun
-                or d[0] * moon_b[0] + d[1] * moon_b[1] + d[2] * moon_b[2] > cc_moon):
-            coarse_clear = False
-            break
-    if coarse_clear:
-        return True
     step = 2.0 * PATH_MARGIN / (math.sqrt(2.0) * w)
     m = int(math.ceil(T / step)) + 1
     if m < 2:
@@ -529,6 +550,25 @@ def path_clear(points, n, w, a, sun_b, cos_sun, moon_b, cos_moon):
     # cos(zone + margin): a sample must be this far out; zones wider than 180 deg - margin cover all
     c_sun = math.cos(min(math.acos(min(cos_sun, 1.0)) + PATH_MARGIN, math.pi)) if cos_sun <= 1.0 else 2.0
     c_moon = math.cos(min(math.acos(min(cos_moon, 1.0)) + PATH_MARGIN, math.pi)) if cos_moon <= 1.0 else 2.0
+    # a path that starts outside both zones is clear iff no sample is inside one: the same samples,
+    # visited coarse to fine (every 64th, then 16th, 4th, each), find one inside soon when the
+    # path crosses a zone; one that starts inside a zone is walked in order (the leaving rule)
+    path_point(points, n, 0.0, w, a, g)
+    boresight_b(g[0], g[1], d)
+    if d[0] * sun_b[0] + d[1] * sun_b[1] + d[2] * sun_b[2] <= c_sun and \
+            d[0] * moon_b[0] + d[1] * moon_b[1] + d[2] * moon_b[2] <= c_moon:
+        stride = 64
+        while stride >= 1:
+            for k in range(0, m, stride):
+                if stride < 64 and k % (4 * stride) == 0:
+                    continue  # visited at the coarser stride
+                path_point(points, n, T * k / (m - 1), w, a, g)
+                boresight_b(g[0], g[1], d)
+                if (d[0] * sun_b[0] + d[1] * sun_b[1] + d[2] * sun_b[2] > c_sun
+                        or d[0] * moon_b[0] + d[1] * moon_b[1] + d[2] * moon_b[2] > c_moon):
+                    return False
+            stride //= 4
+        return True
     leaving_sun = False
     leaving_moon = False
     last_sun = 2.0
