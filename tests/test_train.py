@@ -499,3 +499,15 @@ def test_every_committed_agent_config_validates_for_every_id():
         for env_id in (SENSORS, MANOEUVRE, JOINT):
             hp = load_hyperparameters(algo, env_id, path)
             validate_hyperparameters(algo, hp, where=str(path))
+
+
+def test_a_normalised_run_on_the_native_vector_env_evaluates_and_keeps_its_statistics(tmp_path):
+    """VecNormalize over the native vector env (which comes in a VecMonitor) with the periodic
+    evaluation on a DummyVecEnv: the two chains are synchronised wrapper by wrapper, and the model
+    file carries the statistics."""
+    body = {**TINY["maskable-ppo"], "normalize": True}
+    path = train(algo="maskable-ppo", env_id=SENSORS, scenario="day-cruise", timesteps=128, seed=1, n_envs=2,
+                 out_dir=tmp_path, config_path=_config(tmp_path, "maskable-ppo", body), overrides=SHORT, eval_freq=32,
+                 n_eval_episodes=1, checkpoint_freq=1000, progress=False, vec="native")
+    meta = read_metadata(path)
+    assert meta["vecnormalize"] is not None and len(meta["vecnormalize"]["obs_mean"]) == meta["observation_space"]["shape"][0]

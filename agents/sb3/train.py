@@ -419,8 +419,12 @@ def _learn(c: TrainConfig, folder: Path, base_meta: dict, start: tuple[Path, dic
         eval_env = make_vec_env(c.env_id, c.scenario, 1, c.seed + EVAL_SEED_OFFSET, c.algo, overrides, vec="dummy",
                                 monitor_dir=folder / "eval" / tag)
         if normalize:
-            from stable_baselines3.common.vec_env import VecNormalize
+            from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
+            # the evaluation's wrappers as the training's (SB3 syncs the statistics wrapper by
+            # wrapper): the native env comes in a VecMonitor, the evaluation's DummyVecEnv not
+            if isinstance(env, VecMonitor) and not isinstance(eval_env, VecMonitor):
+                eval_env = VecMonitor(eval_env)
             kwargs = normalize if isinstance(normalize, dict) else {}
             env = VecNormalize(env, gamma=hp.get("gamma", 0.99), **kwargs)
             eval_env = VecNormalize(eval_env, training=False, norm_reward=False,

@@ -17,3 +17,12 @@ default:
   policy_kwargs:
     net_arch: [64, 64]
     activation_fn: tanh
+# The pointing task: its observation mixes unit vectors with log-sigmas and times (scales of
+# 1-10), so it is normalised (VecNormalize's running mean and variance, kept in the model file);
+# a decision every 10 s, so gamma 0.99 looks some 1000 s ahead, the time a star stays useful.
+hale_env/StarTrack-v0:
+  normalize: true
+  batch_size: 256
+  policy_kwargs:
+    net_arch: [128, 128]
+    activation_fn: tanh
