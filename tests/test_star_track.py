@@ -244,3 +244,29 @@ def test_render_shows_the_pointing_and_the_slew_path():
     near = lambda f: int((np.abs(f[:, :450].astype(int) - blue).sum(axis=2) < 40).sum())  # noqa: E731
     assert near(after) > near(before) and not np.array_equal(before, after)
     env.close()
+
+
+def test_the_planner_distilled_by_dagger_is_a_model_file_that_acts_in_the_masks(tmp_path):
+    """agents.sb3.distill: iteration 0 the teacher's episodes, then beta0**j mixtures; the result a
+    hale-env model file (no pickle) of the id, whose VecNormalize statistics are the data's, that
+    loads as a policy and picks allowed actions."""
+    from agents.sb3.distill import distill
+    from agents.sb3.model import model_format, read_metadata
+    from agents.sb3.policy import SB3Policy
+
+    path = distill(ID, "day-track", tmp_path / "d.zip", teacher="greedy", iterations=2, episodes=1, epochs=2,
+                   overrides=SHORT, progress=False, argv=[])
+    meta = read_metadata(path)
+    assert model_format(path) == "hale" and meta["env_id"] == ID and meta["kind"] == "distilled"
+    assert [it["beta"] for it in meta["dagger"]] == [1.0, 0.5] and meta["dagger"][1]["samples"] == 60
+    assert meta["vecnormalize"] is not None
+    env = make()
+    policy = SB3Policy.load(path, env)
+    obs, _ = env.reset(seed=100000)
+    for _ in range(10):
+        m = env.unwrapped.action_masks()
+        a, _ = policy.predict(obs, action_masks=m)
+        assert m[int(a)]
+        obs, *_ = env.step(a)
+    with pytest.raises(ValueError, match="iterations"):
+        distill(ID, "day-track", tmp_path / "e.zip", iterations=0)

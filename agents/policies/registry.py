@@ -105,7 +105,8 @@ def unlabelled(spec: str) -> tuple[str | None, str]:
     for any other spec (``NAME=PATH`` of a model among them)."""
     head = spec.partition(":")[0]
     label, eq, rest = spec.partition("=")
-    if eq and "=" in head and rest.partition(":")[0].strip() in HAND_WRITTEN and label.strip() not in LOADERS:
+    named = rest.partition(":")[0].strip()
+    if eq and "=" in head and (named in HAND_WRITTEN or named in TRACK_POLICIES) and label.strip() not in LOADERS:
         if not label.strip():
             raise ValueError(f"an empty label in {spec!r}")
         return label.strip(), rest.strip()

@@ -6,7 +6,7 @@ window of the flight's row, the tracker's own model and the navigation stars, ne
 (:mod:`hale_env.onboard` is the same rule for the strapdown sensors).
 
 Candidates (:func:`view_flight`)
------------------------------
+--------------------------------
 At a decision, per tracker, the navigation stars (:data:`hale_env.sim.tracker.NAVIGATION_STARS`)
 are tested at the estimated attitude, in this order: in the field of regard (the gimbal's limits
 and the airframe mask), outside the sun's, the moon's and the horizon's zones, predicted
