@@ -151,3 +151,27 @@ def test_the_readme_and_the_results_page_print_the_scores_of_their_errors():
                 error_m = float(re.search(r"(\d+\.\d) \(", e_cell).group(1))
                 shown = float(s_cell.split()[-1])
                 assert shown == round(normalised_score(env_id, "day-cruise", error_m), 1), (path, er[0], e_cell, s_cell)
+
+
+def test_evaluate_and_aggregate_carry_each_policys_normalised_score():
+    """The evaluation's summary and the aggregate carry ``normalised_score`` per policy from the
+    task's pair: 0 at the pair's fixed error, 100 at its reference; none for a task without a pair
+    or one changed by overrides."""
+    from agents.evaluation.aggregate import Task, add_task_normalised_scores
+    from agents.evaluation.harness import add_normalised_scores
+    from agents.evaluation.normalised import reference
+
+    ref = reference("hale_env/StarNav-v0", "day-cruise")
+    summary = {"policies": {"a": {"mean_position_error_m": ref.zero_m}, "b": {"mean_position_error_m": ref.hundred_m}}}
+    add_normalised_scores(summary, "hale_env/StarNav-v0", "day-cruise", {})
+    assert summary["policies"]["a"]["normalised_score"] == 0.0
+    assert abs(summary["policies"]["b"]["normalised_score"] - 100.0) < 1e-9
+    assert summary["normalised_reference"]["hundred_m"] == ref.hundred_m
+    add_normalised_scores(summary, "hale_env/StarNav-v0", "day-cruise", {"episode_s": 600.0})
+    assert summary["normalised_reference"] is None and summary["policies"]["a"]["normalised_score"] is None
+    tasks = [Task("StarNav-v0/day-cruise", {"a": {1: {"mean_position_error_m": ref.zero_m}}}),
+             Task("something-else", {"a": {1: {"mean_position_error_m": 5.0}}})]
+    out = {"policies": {"a": {}}}
+    add_task_normalised_scores(out, tasks, ["a"])
+    assert out["policies"]["a"]["normalised_score"] == {"tasks": {"StarNav-v0/day-cruise": 0.0, "something-else": None},
+                                                       "mean": 0.0}

@@ -124,6 +124,22 @@ def _aggregate(scores: np.ndarray) -> np.ndarray:
     return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_mean(scores), metrics.aggregate_median(scores)])
 
 
+def add_task_normalised_scores(out: dict, tasks: list["Task"], policies: list[str]) -> None:
+    """Per policy, ``normalised_score``: per task named ``ENV/SCENARIO`` (``StarNav-v0/day-cruise``)
+    whose pair ``configs/normalised_scores.yaml`` holds, the score of the policy's mean position error
+    on it (None for a task without one), and ``mean`` over the tasks that have one (None if none)."""
+    from .normalised import normalised_score
+
+    for p in policies:
+        per = {}
+        for t in tasks:
+            env, _, scenario = t.name.partition("/")
+            err = float(np.mean([m["mean_position_error_m"] for m in t.rows[p].values()]))
+            per[t.name] = normalised_score(env, scenario, err) if env and scenario else None
+        have = [v for v in per.values() if v is not None]
+        out["policies"][p]["normalised_score"] = {"tasks": per, "mean": float(np.mean(have)) if have else None}
+
+
 def aggregate(tasks: list[Task], policies: list[str] | None = None, metric: str = "mean_position_error_m",
               baseline: str = "fixed", reference: str | None = None, reps: int = REPS, seed: int = 0) -> dict:
     """The rliable summary (module docstring) as a JSON-able dict."""
@@ -144,6 +160,7 @@ def aggregate(tasks: list[Task], policies: list[str] | None = None, metric: str 
         for c in CONSTRAINT:  # the mean over tasks of each task's mean over its episodes
             entry[c] = float(np.mean([np.mean([m[c] for m in t.rows[p].values()]) for t in tasks]))
         out["policies"][p] = entry
+    add_task_normalised_scores(out, tasks, policies)
     if reference is not None:
         pairs = {p: (scores[p], scores[reference]) for p in policies if p != reference}
         if pairs:
@@ -159,13 +176,14 @@ def format_aggregate(summary: dict) -> str:
     from hale_env.reproduce.common import format_table
 
     ref = summary["reference"]
-    header = ["policy", *(f"{a} [95 %]" for a in AGGREGATES), "route cost", "in corridor"]
+    header = ["policy", *(f"{a} [95 %]" for a in AGGREGATES), "route cost", "in corridor", "normalised score"]
     if ref is not None:
         header.append(f"P(better than {ref})")
     rows = []
     for p, e in summary["policies"].items():
         row = [p] + [f"{e[a]['value']:+.3f} [{e[a]['ci95'][0]:+.3f}, {e[a]['ci95'][1]:+.3f}]" for a in AGGREGATES]
-        row += [f"{e['cost_route']:.2f}", f"{100 * e['within_corridor']:.0f} %"]
+        ns = (e.get("normalised_score") or {}).get("mean")
+        row += [f"{e['cost_route']:.2f}", f"{100 * e['within_corridor']:.0f} %", "-" if ns is None else f"{ns:.1f}"]
         if ref is not None:
             q = e.get(f"P(better than {ref})")
             row.append("-" if q is None else f"{q['value']:.3f} [{q['ci95'][0]:.3f}, {q['ci95'][1]:.3f}]")

@@ -76,6 +76,24 @@ def build_policy(spec, env, trust_model: bool = False):
     return name, make_policy(spec, env)
 
 
+def add_normalised_scores(summary: dict, env_id: str, scenario, overrides: dict | None) -> None:
+    """Each policy's ``normalised_score`` (0 the fixed schedule's mean error on the task, 100 the
+    task's reference, ``configs/normalised_scores.yaml``; :mod:`agents.evaluation.normalised`) and
+    the pair in ``normalised_reference``; None for a task without a pair, a scenario given as a
+    path, or one changed by overrides (the pair was measured on the task as named)."""
+    from .normalised import normalised_score, reference
+
+    plain = (isinstance(scenario, str) and "/" not in scenario and not scenario.endswith((".yaml", ".yml"))
+             and not overrides)
+    ref = reference(env_id, scenario) if plain else None
+    summary["normalised_reference"] = None if ref is None else {
+        "zero_m": ref.zero_m, "zero_policy": ref.zero_policy, "hundred_m": ref.hundred_m,
+        "hundred_policy": ref.hundred_policy, "source": ref.source}
+    for entry in summary["policies"].values():
+        entry["normalised_score"] = (None if ref is None else
+                                     normalised_score(env_id, scenario, entry["mean_position_error_m"]))
+
+
 def build_name(spec) -> str:
     """The name a policy spec is reported under (as :func:`build_policy` names it)."""
     if not isinstance(spec, str):
@@ -345,6 +363,7 @@ def evaluate(env_id: str, scenario: str, policies: list, episodes: int = 30, see
                     "policy_specs": identity["policy_specs"], "seconds": time.perf_counter() - t0})
     if resume:
         summary["resumed_episodes"] = len(results) - sum(len(v) for v in todo.values())
+    add_normalised_scores(summary, env_id, scenario, overrides)
     print(f"{env_id} on {scenario}, {episodes} episodes, seeds {seed}..{seed + episodes - 1} "
           f"({summary['seconds']:.0f} s)")
     print(format_summary(summary))
@@ -356,4 +375,4 @@ def evaluate(env_id: str, scenario: str, policies: list, episodes: int = 30, see
     return summary
 
 
-__all__ = ["DEFAULT_SEED", "RAY_CHUNK", "OutputError", "build_name", "build_policy", "evaluate", "rollout"]
+__all__ = ["DEFAULT_SEED", "RAY_CHUNK", "OutputError", "add_normalised_scores", "build_name", "build_policy", "evaluate", "rollout"]

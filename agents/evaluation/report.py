@@ -45,6 +45,11 @@ def format_summary(summary: dict) -> str:
         lines += ["", "mean wall time per decision (policy.predict)",
                   format_table(["policy", "s/decision"],
                                [[n, "-" if v is None else f"{v:.3g}"] for n, v in timed.items()])]
+    ref_pair = summary.get("normalised_reference")
+    if ref_pair is not None:
+        scores = ", ".join(f"{n}: {e['normalised_score']:.1f}" for n, e in summary["policies"].items())
+        lines += ["", f"normalised score (0 = {ref_pair['zero_policy']}'s {ref_pair['zero_m']:g} m, 100 = "
+                      f"{ref_pair['hundred_policy']}'s {ref_pair['hundred_m']:g} m): {scores}"]
     iqm_rows = [[name] + [f"{e['iqm'][m]['value']:.4g} [{e['iqm'][m]['ci95'][0]:.4g}, {e['iqm'][m]['ci95'][1]:.4g}]"
                           for m in IQM_METRICS] for name, e in summary["policies"].items() if "iqm" in e]
     if iqm_rows:
