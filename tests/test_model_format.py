@@ -98,11 +98,16 @@ def test_a_hale_env_model_is_the_network_stable_baselines3s_own_file_gives_bit_f
 def test_every_committed_model_is_in_hale_envs_format_and_reachable_by_its_id():
     models = sorted(builtin_dir().glob("*.zip"))
     assert len(models) >= 3
-    for path in models:
+    ids = [read_metadata(p)["env_id"] for p in models]
+    for path, env_id in zip(models, ids):
         assert model_format(path) == "hale", f"{path} is not in hale-env's format"
-        meta = read_metadata(path)
-        assert resolve_model_path(f"builtin:{meta['env_id']}") == path
-        assert resolve_model_path(f"builtin:{meta['env_id'].split('/')[1]}") == path
+        assert resolve_model_path(f"builtin:{path.stem}") == path
+        if ids.count(env_id) == 1:  # the id's only model: reachable by the id
+            assert resolve_model_path(f"builtin:{env_id}") == path
+            assert resolve_model_path(f"builtin:{env_id.split('/')[1]}") == path
+        else:  # several (StarTrack-v0: MaskablePPO and the distilled planner): the id names none of them
+            with pytest.raises(ValueError, match="several committed models act in"):
+                resolve_model_path(f"builtin:{env_id}")
     assert not list(builtin_dir().glob("*.pkl")), "a committed model names a pickle"
     with pytest.raises(ValueError, match="no committed model for 'builtin:StarNav-v9': committed are builtin:"):
         resolve_model_path("builtin:StarNav-v9")
