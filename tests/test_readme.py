@@ -68,6 +68,21 @@ def _table_rows(text: str, header_start: str) -> list[list[str]]:
     return rows
 
 
+def test_the_pointing_tasks_row_is_measured_rows_of_its_results_page():
+    """Each figure of the README's row of StarTrack-v0 (error (return)) is one row of its results
+    page: the same mean position error and return."""
+    rows = _table_rows((ROOT / "README.md").read_text(), "| pointing task | fixed schedule")
+    assert [r[0].strip("`") for r in rows] == ["StarTrack-v0"]
+    page = (ROOT / "docs" / "results" / "startrack.md").read_text()
+    measured = [[c.strip() for c in line.strip("|").split("|")] for line in page.splitlines()
+                if line.startswith("| ") and not line.startswith("| policy") and not line.startswith("| pair")]
+    cells = [part for cell in rows[0][1:] for part in cell.split(", ")]
+    assert len(cells) == 6
+    for cell in cells:
+        error, ret = re.fullmatch(r"(?:[\w-]+ )*(\d+\.\d) \((-\d+\.\d)\)", cell).groups()
+        assert any(r[1].startswith(f"{error} [") and float(r[4].split()[0]) == float(ret) for r in measured), cell
+
+
 def test_every_figure_where_it_stands_is_a_measured_row_of_the_results_pages():
     """Each cell of the README's "Where it stands" (error (return) / route cost) is one row of the
     id's table on its results page: the same mean position error, return and route cost."""
