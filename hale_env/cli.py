@@ -310,11 +310,91 @@ def _add_aggregate(sub) -> None:
     ag.add_argument("--no-plot", action="store_true", help="skip the plots")
 
 
+def _overrides_of(args: argparse.Namespace) -> dict:
+    """The ``--override KEY=VALUE`` items as one dict of scenario overrides."""
+    overrides: dict = {}
+    for item in args.override or []:
+        overrides.update(item if isinstance(item, dict) else dict([item]))
+    return overrides
+
+
+def _add_tune(sub) -> None:
+    """``hale-env tune``: fit a hand-written policy's parameters on paired flights (Optuna)."""
+    tu = sub.add_parser("tune", help="tune a hand-written policy's parameters on common random numbers (Optuna, "
+                                     "CMA-ES or TPE; needs the [tune] extra)",
+                        description="Fit the tunable parameters of a hand-written policy (its class's schema): every "
+                                    "trial flies the same K training seeds in one native vector environment and is "
+                                    "scored by its paired mean return gain over the untuned incumbent; the study "
+                                    "lives in SQLite (cut short, the same command goes on); the best trial is "
+                                    "written as a policy config (NAME:config=PATH) and flown against the incumbent "
+                                    "on held-out seeds S+100000 ..., with the paired interval.")
+    tu.add_argument("--env", required=True, type=_env_id, metavar="ID", help="environment id")
+    tu.add_argument("--scenario", required=True, type=_scenario, metavar="NAME", help="scenario name or YAML path")
+    tu.add_argument("--policy", required=True, metavar="SPEC",
+                    help="a hand-written policy, its options held fixed (greedy, greedy:margin=0.3, fixed, info-greedy, "
+                         "planner on StarTrack-v0), or module:Class of your own (with a 'tunable' schema)")
+    tu.add_argument("--trials", required=True, type=_positive_int, metavar="N",
+                    help="finished trials to add to the study (a continued study keeps its earlier ones)")
+    tu.add_argument("--seeds", default="0:16", metavar="S:K",
+                    help="the K training seeds S ... S+K-1 every trial flies (default 0:16)")
+    tu.add_argument("--held-out", type=_non_negative_int, default=30, metavar="H",
+                    help="held-out seeds S+100000 ... for the tuned policy against the incumbent (default 30; 0: none)")
+    tu.add_argument("--sampler", default="cmaes", choices=("cmaes", "tpe"), help="Optuna's sampler (default cmaes)")
+    tu.add_argument("--sampler-seed", type=_non_negative_int, default=0, metavar="N",
+                    help="the sampler's seed (default 0; a second process sharing a study needs another)")
+    tu.add_argument("--params", default=None, metavar="LIST",
+                    help="comma-separated: tune these of the policy's parameters only (default all its tunable ones)")
+    tu.add_argument("--storage", default=None, metavar="URL", help="Optuna storage (default sqlite:///OUT/study.db)")
+    tu.add_argument("--study", default=None, metavar="NAME", help="the study's name (default POLICY_ID_SCENARIO)")
+    tu.add_argument("--jobs", type=_positive_int, default=1, metavar="J", help="trials flown at once, one process each "
+                                                                              "(default 1)")
+    tu.add_argument("--ray", action="store_true", help="fly the trials as Ray tasks (needs the [ray] extra)")
+    tu.add_argument("--address", default=None, metavar="ADDR", help="a Ray cluster to join; implies --ray")
+    tu.add_argument("--override", type=_override, action="append", default=None, metavar="KEY=VALUE",
+                    help="a scenario override, repeatable")
+    tu.add_argument("--out", type=Path, default=Path(DEFAULT_OUT) / "tune", metavar="DIR",
+                    help=f"output folder (default {DEFAULT_OUT}/tune/)")
+    tu.add_argument("--json", type=Path, default=None, dest="json_path", help="JSON path (default OUT/tune.json)")
+    tu.add_argument("--no-plot", action="store_true", help="skip the figure")
+    tu.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _tune(args: argparse.Namespace) -> int:
+    try:
+        from agents.tuning import _need_optuna, tune
+
+        _need_optuna()
+    except ImportError as exc:
+        print(f"hale-env tune: {exc}", file=sys.stderr)
+        return 2
+    overrides = _overrides_of(args)
+    params = None if args.params is None else [p.strip() for p in args.params.split(",") if p.strip()]
+    import signal
+
+    def _terminated(signum, frame):  # a scheduler's SIGTERM ends the study as Ctrl-C does: trials kept
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _terminated)
+    try:
+        tune(args.env, args.scenario, args.policy, trials=args.trials, seeds=args.seeds, sampler=args.sampler,
+             storage=args.storage, study=args.study, jobs=args.jobs, ray=args.ray, ray_address=args.address,
+             out=args.out, json_path=args.json_path, held_out=args.held_out, overrides=overrides, params=params,
+             sampler_seed=args.sampler_seed, progress=not args.no_progress, make_plot=not args.no_plot)
+    except ImportError as exc:  # --ray without the [ray] extra, a class of one's own that does not import
+        print(f"hale-env tune: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("hale-env tune: interrupted; the finished trials are kept in the study's storage: the same command "
+              "goes on", file=sys.stderr)
+        return 130
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The ``hale-env`` parser: one sub-command per ``_add_*`` function."""
     parser = OneLineParser(prog="hale-env", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
-    for add in (_add_reproduce, _add_train, _add_evaluate, _add_aggregate):
+    for add in (_add_reproduce, _add_train, _add_evaluate, _add_aggregate, _add_tune):
         add(sub)
     return parser
 
@@ -343,9 +423,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         return 2
     from .config import ConfigError
 
-    overrides = {}
-    for item in args.override or []:
-        overrides.update(item if isinstance(item, dict) else dict([item]))
+    overrides = _overrides_of(args)
     from agents.policies import split_policy_list
 
     policies = split_policy_list(args.policies)
@@ -484,8 +562,12 @@ def _writable_dir(path: Path | None, what: str) -> None:
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
-    if args.command in ("evaluate", "aggregate"):
+    if args.command in ("evaluate", "aggregate", "tune"):
         _writable_dir(args.out, "--out")
+    if args.command == "tune" and args.json_path is not None:
+        if args.json_path.is_dir():
+            raise ValueError(f"--json {args.json_path} is a folder, not a file")
+        _writable_dir(args.json_path.parent, "--json")
     if args.command == "evaluate":
         for flag, path in (("--json", args.json_path), ("--csv", args.csv_path)):
             if path is not None:
@@ -539,7 +621,7 @@ def main(argv: list[str] | None = None) -> int:
         # in main, not in _override: argparse would exit there instead of the one line and status 2
         for key, _ in getattr(args, "override", None) or []:
             check_override_key(key)
-        if args.command in ("reproduce", "train", "evaluate"):
+        if args.command in ("reproduce", "train", "evaluate", "tune"):
             _say_if_compiling()
         if args.command == "reproduce":
             return _reproduce(args)
@@ -549,6 +631,8 @@ def main(argv: list[str] | None = None) -> int:
             return _evaluate(args)
         if args.command == "aggregate":
             return _aggregate(args)
+        if args.command == "tune":
+            return _tune(args)
     except (ConfigError, ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, PermissionError,
             TypeError, OSError) as exc:
         print(f"hale-env {args.command}: {_one_line(exc)}", file=sys.stderr)

@@ -48,3 +48,23 @@ def test_table3_and_day24_through_ray_are_the_local_ones(local_ray, tmp_path):
             opts = Options(out_dir=tmp_path / str(use_ray), runs=runs, plot=False, progress=False, ray=use_ray)
             out[use_ray] = json.dumps(module.run(opts), sort_keys=True, default=str)
         assert out[False] == out[True], f"{module.__name__}: Ray and local runs differ"
+
+
+def test_a_tuning_trial_through_ray_scores_as_in_process(local_ray, tmp_path):
+    """hale-env tune --ray: each trial a Ray task flying the training seeds in its own vector
+    environment; the same parameters give the same value as in the tuner's process, bit for bit."""
+    optuna = pytest.importorskip("optuna", reason="the [tune] extra is part of the test install")
+    from agents.tuning import tune
+
+    w = {"sun_weight": 1.3, "moon_weight": -0.2, "elevation_weight": 0.0, "magnitude_weight": 2.1}
+    values = {}
+    for use_ray in (False, True):
+        storage = f"sqlite:///{tmp_path / f'ray{use_ray}.db'}"
+        study = optuna.create_study(study_name="ray", storage=storage, direction="maximize")
+        study.enqueue_trial({k: 0.0 for k in w})
+        study.enqueue_trial(w)
+        result = tune("hale_env/StarNav-v0", "day-cruise", "greedy", trials=2, seeds=(0, 2), storage=storage,
+                      study="ray", jobs=2, ray=use_ray, out=tmp_path / f"out{use_ray}", held_out=0,
+                      overrides={"episode_s": 300.0}, progress=False, make_plot=False)
+        values[use_ray] = [t["value"] for t in result["trials"]]
+    assert values[False] == values[True] and values[True][0] == 0.0 and values[True][1] != 0.0

@@ -181,8 +181,12 @@ def test_a_vector_rollout_gives_each_seed_the_single_environments_episode():
     for a, b in zip(alone, batched):
         assert a.metrics == b.metrics and np.array_equal(a.t_h, b.t_h) and np.array_equal(a.error_m, b.error_m)
     assert len({r.metrics["mean_position_error_m"] for r in alone}) == 3, "the seeds must fly different episodes"
-    native = gymnasium.make_vec("hale_env/StarNav-v0", num_envs=2, vectorization_mode="vector_entry_point",
+    # the native vector environment too (its infos carry every metric's source, stars_per_sensor among them)
+    native = gymnasium.make_vec("hale_env/StarNavManoeuvre-v0", num_envs=2, vectorization_mode="vector_entry_point",
                                 scenario="day-cruise", **SHORT)
+    for a, b in zip(alone, rollout(FromTheObservation(), native, seeds, name="p")):
+        assert a.metrics == b.metrics and np.array_equal(a.t_h, b.t_h) and np.array_equal(a.error_m, b.error_m)
+    native.info_keys = tuple(k for k in native.info_keys if k != "stars_per_sensor")
     with pytest.raises(ValueError, match="step infos hold no stars_per_sensor"):  # a metric's source missing
         rollout(FromTheObservation(), native, [1, 2])
 

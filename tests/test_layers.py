@@ -27,12 +27,13 @@ LAYERS = [
     ("hale_env.flight", 7), ("hale_env.onboard", 7),
     ("hale_env.scenario", 8),
     ("hale_env.envs", 9), ("hale_env.reproduce", 9),
-    # the agents: common < policies < sb3 | rllib < evaluation | zoo
+    # the agents: common < policies < sb3 | rllib < evaluation | zoo < tuning
     ("agents.common", 10),
     ("agents.policies", 11),
     ("agents.sb3", (12, "sb3")), ("agents.rllib", (12, "rllib")),
     ("agents.evaluation", (13, "evaluation")), ("agents.zoo", (13, "zoo")),
-    ("hale_env.cli", 14), ("hale_env.__main__", 14),
+    ("agents.tuning", 14),
+    ("hale_env.cli", 15), ("hale_env.__main__", 15),
 ]
 # packages whose own __init__ is layered by its exact name (not a prefix of their modules')
 PACKAGES = {"agents": 10}

@@ -131,7 +131,9 @@ def rollout(policy, env, seeds: Iterable[int], name: str | None = None,
     ``episode_start`` True in every row at a batch's first step; the records are those the
     single environment gives, as the same seed flies the same episode. A policy with
     ``reset_episode`` (drawing its own random numbers per episode) needs single environments, or
-    a vector environment of one. ``name``: the records' policy name (default the policy's
+    a vector environment of one. A hand-written policy flies a vector environment as
+    :class:`agents.policies.batch.RowPolicies` (a copy per env; told which rows still fly, its
+    ``live`` argument). ``name``: the records' policy name (default the policy's
     ``name``, else its class's); ``on_episode``: called with each record when its episode ends.
     """
     seeds = _seed_list(seeds)
@@ -185,8 +187,9 @@ def _vector_rollout(policy, env: VectorEnv, seeds: list[int], name: str, on_epis
         while live.any():
             masks = np.where(live[:, None], _vector_masks(env), True)
             t0 = time.perf_counter()
+            kw = {"live": live.copy()} if getattr(policy, "accepts_live", False) else {}
             actions, state = policy.predict(obs, state=state, episode_start=start, deterministic=True,
-                                            action_masks=masks)
+                                            action_masks=masks, **kw)
             share = (time.perf_counter() - t0) / int(live.sum())  # one call decided for every live row
             start = np.zeros(n, dtype=bool)
             obs, rewards, terminated, truncated, infos = env.step(actions)

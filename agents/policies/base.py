@@ -39,6 +39,8 @@ from hale_env.units import DEG
 
 #: GreedySkyPolicy leaves the route only for at least this fraction more predicted stars.
 MANOEUVRE_MARGIN = 0.20
+#: The corridor rule shrinks the corridor by this many of the navigator's own 1-sigma horizontal errors.
+CORRIDOR_SIGMAS = 3.0
 
 
 class Policy:
@@ -143,17 +145,19 @@ class Policy:
         return f"{type(self).__name__}({self.unwrapped.scenario.name}, {self.family})"
 
 
-def corridor_allowed(env, allowed: np.ndarray) -> np.ndarray:
+def corridor_allowed(env, allowed: np.ndarray, sigmas: float = CORRIDOR_SIGMAS) -> np.ndarray:
     """``allowed`` without the manoeuvres predicted to leave the route's corridor in the next
     interval, for the environment's flight now (:func:`corridor_allowed_at` on its scenario, its
-    navigator's estimated offsets from the route and its filter's position sigmas)."""
+    navigator's estimated offsets from the route and its filter's position sigmas, the corridor
+    shrunk by ``sigmas`` of them)."""
     u = env.unwrapped
     if u.scenario.route.corridor_km is None:
         return allowed
-    return corridor_allowed_at(u.scenario, *u.estimated_route_offsets(), u.position_sigma_m(), allowed)
+    return corridor_allowed_at(u.scenario, *u.estimated_route_offsets(), u.position_sigma_m(), allowed, sigmas)
 
 
-def corridor_allowed_at(sc, x: float, lag: float, sigma_m, allowed: np.ndarray) -> np.ndarray:
+def corridor_allowed_at(sc, x: float, lag: float, sigma_m, allowed: np.ndarray,
+                        sigmas: float = CORRIDOR_SIGMAS) -> np.ndarray:
     """``allowed`` without the manoeuvres predicted to leave the corridor of scenario ``sc`` in the
     next interval T, by the aircraft's estimated offset x from the planned track and lag L behind the
     planned position: the offsets end at x -+ V T sin(heading_offset) and lag V T (1 -
@@ -163,14 +167,15 @@ def corridor_allowed_at(sc, x: float, lag: float, sigma_m, allowed: np.ndarray) 
     is (their path angle's lag, some metres an interval, is not counted): they are allowed while
     |x| is inside the limit, so that an aircraft past it is not held out there by altitude
     steps; hold_route (it steers back to the track) is always allowed. Both limits are shrunk by
-    three times the navigator's own 1-sigma horizontal position error ``sigma_m`` (north, east;
-    the truth's offsets differ from the estimated ones by the navigation error). No corridor:
-    unchanged."""
+    ``sigmas`` (:data:`CORRIDOR_SIGMAS`, 3) times the navigator's own 1-sigma horizontal position
+    error ``sigma_m`` (north, east; the truth's offsets differ from the estimated ones by the
+    navigation error): the corridor rule's margin, a tunable parameter of the policies that keep
+    it. No corridor: unchanged."""
     if sc.route.corridor_km is None:
         return allowed
     out = np.array(allowed, dtype=bool)
     m = sc.manoeuvre
-    margin = 3.0 * math.hypot(*sigma_m)
+    margin = sigmas * math.hypot(*sigma_m)
     v, T, limit = sc.flight.plan.speed_mps, sc.decision_interval_s, 1000.0 * sc.route.corridor_km - margin
     lag_limit = math.inf if sc.route.lag_km is None else 1000.0 * sc.route.lag_km - margin
     off, amp = m.heading_offset_deg * DEG, m.weave_amplitude_deg * DEG
@@ -198,4 +203,4 @@ def prefer_hold(scores: np.ndarray, allowed: np.ndarray, margin: float = MANOEUV
     return best
 
 
-__all__ = ["MANOEUVRE_MARGIN", "Policy", "corridor_allowed", "corridor_allowed_at", "prefer_hold"]
+__all__ = ["CORRIDOR_SIGMAS", "MANOEUVRE_MARGIN", "Policy", "corridor_allowed", "corridor_allowed_at", "prefer_hold"]

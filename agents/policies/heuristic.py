@@ -4,6 +4,7 @@ Stable-Baselines3 model; see :mod:`agents.policies.base`)."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -12,10 +13,25 @@ from hale_env import rotation as rot
 from hale_env.envs.actions import HOLD_ROUTE, MANOEUVRES, N_MANOEUVRES
 from hale_env.onboard import Frames, turned_about_vertical
 from hale_env.scenario import route_command
-from hale_env.sim.sensor_sky import SK_EXCLUDED
+from hale_env.sim.sensor_sky import SK_ELEVATION, SK_EXCLUDED, SK_MAG, SK_MOON_ANGLE, SK_SUN_ANGLE
 from hale_env.units import DEG
 
-from .base import MANOEUVRE_MARGIN, Policy, corridor_allowed, prefer_hold
+from .base import CORRIDOR_SIGMAS, MANOEUVRE_MARGIN, Policy, corridor_allowed, prefer_hold
+from .params import Param
+
+
+def _finite_at_least(name: str, value, low: float = 0.0) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or \
+            not math.isfinite(value) or value < low:
+        raise ValueError(f"{name} must be a finite number >= {low:g}, got {value!r}")
+    return float(value)
+
+
+def _finite(name: str, value) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or \
+            not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
 
 
 def _first_allowed(order, allowed: np.ndarray) -> int | None:
@@ -29,18 +45,41 @@ class FixedSchedulePolicy(Policy):
     """The reference: a fixed rotation that never looks at the sky.
 
     Sensors: the sets of the full budget size, in the order of ``sensor_sets`` (a budget of 2:
-    I+II, I+III, II+III; of 3: I+II+III), each run for ``period_steps`` decisions. If the masks
-    forbid the scheduled set, the next allowed one in the rotation order runs; if none of them is
-    allowed, the largest allowed set (lowest index among equals). Manoeuvre: hold the route (the
-    first allowed manoeuvre if holding is masked).
+    I+II, I+III, II+III; of 3: I+II+III), each run for ``period_steps`` decisions. ``rotation``
+    picks another order of them: the index of the order among their permutations in
+    lexicographic order (0, the default, is ``sensor_sets``' own; a budget of 2 has 6). If the
+    masks forbid the scheduled set, the next allowed one in the rotation order runs; if none of
+    them is allowed, the largest allowed set (lowest index among equals). Manoeuvre: hold the
+    route (the first allowed manoeuvre if holding is masked).
+
+    Tunable (:mod:`agents.policies.params`): ``period_steps`` and, with more than one set in the
+    rotation, ``rotation``.
     """
 
-    def __init__(self, env, period_steps: int = 10):
+    tunable = (Param("period_steps", 1, 60, integer=True, doc="decisions each set of the rotation runs"),
+               Param("rotation", 0, 5, integer=True, doc="which order of the full-budget sets (their "
+                     "permutations, lexicographic; 0 the listed order)", attr="rotation_index"))
+
+    @classmethod
+    def tunable_for(cls, env):
+        sets = env.unwrapped.sensor_sets
+        n = sum(1 for s in sets if sum(s) == max(sum(t) for t in sets))
+        period, rotation = cls.tunable
+        return (period,) if n == 1 else (period, Param("rotation", 0, math.factorial(n) - 1, integer=True,
+                                                       doc=rotation.doc, attr="rotation_index"))
+
+    def __init__(self, env, period_steps: int = 10, rotation: int = 0):
         super().__init__(env)
-        if int(period_steps) != period_steps or period_steps < 1:
+        if isinstance(period_steps, bool) or int(period_steps) != period_steps or period_steps < 1:
             raise ValueError(f"period_steps must be a positive integer, got {period_steps!r}")
         self.period_steps = int(period_steps)
-        self.rotation = [k for k, s in enumerate(self.sensor_sets) if sum(s) == self.budget]
+        base = [k for k, s in enumerate(self.sensor_sets) if sum(s) == self.budget]
+        orders = math.factorial(len(base))
+        if isinstance(rotation, bool) or int(rotation) != rotation or not 0 <= rotation < orders:
+            raise ValueError(f"rotation must be a whole number in 0..{orders - 1} (the orders of the {len(base)} "
+                             f"full-budget sets), got {rotation!r}")
+        self.rotation_index = int(rotation)
+        self.rotation = list(next(itertools.islice(itertools.permutations(base), self.rotation_index, None)))
 
     def scheduled_set(self) -> int:
         """The set the schedule names for the current decision (before masks)."""
@@ -116,13 +155,46 @@ class GreedySkyPolicy(Policy):
     inside the route's corridor through the next interval are considered
     (:func:`corridor_allowed`). In the joint family the set is chosen for the attitude now (it
     runs from now on); in the manoeuvre family the environment picks the sensors by its own rule.
+
+    The scorer's weights (0 by default: the rule above): a sensor scores its predicted stars plus
+    ``sun_weight`` times its predicted angle from the sun (rad), ``moon_weight`` times its angle
+    from the moon (rad), ``elevation_weight`` times its boresight's elevation (rad) and
+    ``magnitude_weight`` times its predicted limiting magnitude less 7; a set scores the sum of
+    its sensors' scores, and the ties break as above. (A rule of thumb such as "the pair
+    farthest from the sun" is a large ``sun_weight``.) ``corridor_sigmas``: the corridor rule's
+    margin (:func:`corridor_allowed`, 3 sigmas).
+
+    Tunable (:mod:`agents.policies.params`): the four weights where the policy picks the sensors
+    (``sensors`` and ``joint``), ``margin`` and ``corridor_sigmas`` where it picks the manoeuvre
+    (``manoeuvre`` and ``joint``).
     """
 
-    def __init__(self, env, margin: float = MANOEUVRE_MARGIN):
+    WEIGHTS = (("sun_weight", SK_SUN_ANGLE, 0.0), ("moon_weight", SK_MOON_ANGLE, 0.0),
+               ("elevation_weight", SK_ELEVATION, 0.0), ("magnitude_weight", SK_MAG, 7.0))
+    tunable = (Param("sun_weight", -3.0, 3.0, doc="stars per rad of a sensor's angle from the sun"),
+               Param("moon_weight", -3.0, 3.0, doc="stars per rad of a sensor's angle from the moon"),
+               Param("elevation_weight", -3.0, 3.0, doc="stars per rad of a sensor's boresight elevation"),
+               Param("magnitude_weight", -3.0, 3.0, doc="stars per magnitude of a sensor's predicted limit"),
+               Param("margin", 0.0, 1.0, doc="the fraction more stars a manoeuvre must predict than holding"),
+               Param("corridor_sigmas", 0.0, 6.0, doc="the corridor shrunk by this many position sigmas"))
+
+    @classmethod
+    def tunable_for(cls, env):
+        family = env.unwrapped.action_family
+        return tuple({"sensors": cls.tunable[:4], "manoeuvre": cls.tunable[4:], "joint": cls.tunable}[family])
+
+    def __init__(self, env, margin: float = MANOEUVRE_MARGIN, sun_weight: float = 0.0, moon_weight: float = 0.0,
+                 elevation_weight: float = 0.0, magnitude_weight: float = 0.0,
+                 corridor_sigmas: float = CORRIDOR_SIGMAS):
         super().__init__(env)
-        if not (math.isfinite(margin) and margin >= 0.0):
-            raise ValueError(f"margin must be a finite number >= 0, got {margin!r}")
-        self.margin = float(margin)
+        self.margin = _finite_at_least("margin", margin)
+        self.corridor_sigmas = _finite_at_least("corridor_sigmas", corridor_sigmas)
+        self.sun_weight = _finite("sun_weight", sun_weight)
+        self.moon_weight = _finite("moon_weight", moon_weight)
+        self.elevation_weight = _finite("elevation_weight", elevation_weight)
+        self.magnitude_weight = _finite("magnitude_weight", magnitude_weight)
+        self._weights = [(getattr(self, name), col, offset) for name, col, offset in self.WEIGHTS
+                         if getattr(self, name) != 0.0]
         self._set_matrix = np.array(self.sensor_sets, dtype=float)  # (n_sets, 3)
 
     # --- the aircraft's sky model (hale_env.onboard, the environment's own) ------------------------
@@ -186,16 +258,24 @@ class GreedySkyPolicy(Policy):
 
     # --- the choices -----------------------------------------------------------------------------
 
+    def sensor_scores(self, sky: np.ndarray) -> np.ndarray:
+        """Per sensor, the scorer's value (the class docstring): its predicted stars, plus the
+        weighted sky terms of the weights that are not zero."""
+        score = self.predicted_stars(sky=sky)
+        for w, col, offset in self._weights:
+            score = score + w * (sky[:, col] - offset)
+        return score
+
     def choose_sensor_set(self, allowed):
         sky = self.unwrapped.predicted_sky()
-        stars = self._set_matrix @ self.predicted_stars(sky=sky)
+        stars = self._set_matrix @ self.sensor_scores(sky)
         excluded = self._set_matrix @ (sky[:, SK_EXCLUDED] > 0.5)
         size = self._set_matrix.sum(axis=1)
         candidates = np.flatnonzero(allowed)
         return int(min(candidates, key=lambda k: (-stars[k], excluded[k], -size[k], k)))
 
     def choose_manoeuvre(self, allowed):
-        allowed = corridor_allowed(self.env, allowed)
+        allowed = corridor_allowed(self.env, allowed, self.corridor_sigmas)
         return prefer_hold(self.manoeuvre_scores(allowed), allowed, self.margin)
 
 

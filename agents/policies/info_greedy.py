@@ -41,6 +41,12 @@ manoeuvre inside the corridor (the sensors by the environment's rule); ``StarNav
 allowed set holding the route, then every allowed manoeuvre with the set that scored best (a
 coordinate search: 11 candidates per decision instead of 36). Costs ``horizon`` intervals' flight
 per candidate per decision.
+
+Its weights: ``attitude_weight`` (default the reward's) in place of the reward's attitude weight,
+the position weight the reward's (a scale common to both changes no choice, so one of them is
+enough to tune); ``corridor_sigmas`` the corridor rule's margin (3 sigmas). Tunable
+(:mod:`agents.policies.params`): ``horizon`` (1-4), ``attitude_weight`` and, where it picks the
+manoeuvre, ``corridor_sigmas``.
 """
 
 from __future__ import annotations
@@ -49,8 +55,9 @@ import numpy as np
 
 from hale_env.envs.actions import HOLD_ROUTE
 
-from .base import Policy, corridor_allowed
-from .heuristic import GreedySkyPolicy
+from .base import CORRIDOR_SIGMAS, Policy, corridor_allowed
+from .heuristic import GreedySkyPolicy, _finite_at_least
+from .params import Param
 
 CONTINUATIONS = ("hold", "greedy")
 
@@ -58,7 +65,17 @@ CONTINUATIONS = ("hold", "greedy")
 class InfoGreedyPolicy(Policy):
     """``predict`` like every hale-env policy; see the module docstring."""
 
-    def __init__(self, env, horizon: int = 1, continuation: str = "hold"):
+    tunable = (Param("horizon", 1, 4, integer=True, doc="intervals each candidate is flown ahead"),
+               Param("attitude_weight", 1e-4, 1.0, log=True, doc="cost per arcsecond of the attitude sigma "
+                     "(the position's: the reward's weight per km)"),
+               Param("corridor_sigmas", 0.0, 6.0, doc="the corridor shrunk by this many position sigmas"))
+
+    @classmethod
+    def tunable_for(cls, env):
+        return cls.tunable if env.unwrapped.action_family != "sensors" else cls.tunable[:2]
+
+    def __init__(self, env, horizon: int = 1, continuation: str = "hold", attitude_weight: float | None = None,
+                 corridor_sigmas: float = CORRIDOR_SIGMAS):
         super().__init__(env)
         if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
             raise ValueError(f"info-greedy: horizon must be an integer >= 1 (intervals per candidate), got {horizon!r}")
@@ -68,7 +85,10 @@ class InfoGreedyPolicy(Policy):
         self.continuation_rule = continuation
         self._greedy = GreedySkyPolicy(env) if continuation == "greedy" else None
         w = self.unwrapped.scenario.reward
-        self.position_weight, self.attitude_weight = float(w.position_weight), float(w.attitude_weight)
+        self.position_weight = float(w.position_weight)
+        self.attitude_weight = (float(w.attitude_weight) if attitude_weight is None
+                                else _finite_at_least("info-greedy: attitude_weight", attitude_weight))
+        self.corridor_sigmas = _finite_at_least("info-greedy: corridor_sigmas", corridor_sigmas)
         self._saved = None
 
     # --- the prediction ----------------------------------------------------------------------------
@@ -133,10 +153,10 @@ class InfoGreedyPolicy(Policy):
                 sets = np.flatnonzero(parts[0])
                 action = int(sets[self._best([int(s) for s in sets])[0]])
             elif self.family == "manoeuvre":
-                mans = np.flatnonzero(corridor_allowed(self.env, parts[0]))
+                mans = np.flatnonzero(corridor_allowed(self.env, parts[0], self.corridor_sigmas))
                 action = int(mans[self._best([int(m) for m in mans])[0]])
             else:
-                sets, mans = np.flatnonzero(parts[0]), np.flatnonzero(corridor_allowed(self.env, parts[1]))
+                sets, mans = np.flatnonzero(parts[0]), np.flatnonzero(corridor_allowed(self.env, parts[1], self.corridor_sigmas))
                 hold = HOLD_ROUTE if HOLD_ROUTE in mans else int(mans[0])
                 s = int(sets[self._best([self._family_action(s, hold) for s in sets])[0]])
                 m = int(mans[self._best([self._family_action(s, m) for m in mans])[0]])

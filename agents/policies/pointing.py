@@ -13,7 +13,10 @@ hale-env policy does.
   (its measurements), and the candidate of most predicted information per second: (J(P now) -
   J(P after)) / (slew + settle + exposure + dwell), J the reward's terms of the filter's sigmas
   (:func:`hale_env.envs.pointing.update_cost`); keep is scored the same over one dwell. The myopic
-  rule of sensor tasking, with the slew's cost in it.
+  rule of sensor tasking, with the slew's cost in it. Its parameters: ``attitude_weight`` (J's
+  weight per arcsecond; default the reward's, the position's weight the reward's: one common
+  scale changes no choice), ``dwell`` (the dwell counted, in decisions; 1) and ``keep_margin``
+  (a slew must promise this fraction more than keeping; 0), all tunable.
 * :class:`TrackPlannerPolicy` (``planner``): beam search over sequences of ``depth`` decisions
   (keep, or slew to one of the candidates, between candidates by their pairwise slews), each
   sequence scored by the sum over its decisions of the mean predicted cost of their updates, the
@@ -21,7 +24,8 @@ hale-env policy does.
   it does not depend on the values measured), a star measured only while it is predicted in view.
   Beam search rather than Monte Carlo tree search: the model is deterministic (no chance nodes to
   sample), so the tree's value needs no rollouts, and a beam bounds the time of a decision by
-  ``beam x (K + 1) x depth`` predicted intervals, which sets the 50 ms budget directly.
+  ``beam x (K + 1) x depth`` predicted intervals, which sets the 50 ms budget directly. Tunable:
+  ``depth`` (1-6), ``beam`` (1-6) and ``attitude_weight``.
 """
 
 from __future__ import annotations
@@ -35,6 +39,12 @@ from hale_env.envs.pointing import (C_E, C_INTEG, C_LEAVE, C_MAG, C_SIGMA, C_SLE
                                     slew_table, update_cost)
 from hale_env.sim.tracker import PHASE_SLEWING
 from hale_env.units import ARCSEC
+
+from .heuristic import _finite_at_least
+from .params import Param
+
+_ATTITUDE_WEIGHT = Param("attitude_weight", 1e-4, 1.0, log=True, doc="cost per arcsecond of the attitude sigma "
+                         "(the position's: the reward's weight per km)", attr="w_att")
 
 
 def is_track_env(env) -> bool:
@@ -158,8 +168,19 @@ class TrackFixedPolicy(TrackPolicy):
 class TrackGreedyPolicy(TrackPolicy):
     """The myopic rule of sensor tasking on the filter's own model (module docstring)."""
 
-    def __init__(self, env):
+    tunable = (_ATTITUDE_WEIGHT,
+               Param("dwell", 1, 6, integer=True, doc="the dwell on a candidate its score counts, decisions"),
+               Param("keep_margin", 0.0, 1.0, doc="the fraction more information per second a slew must "
+                     "promise than keeping"))
+
+    def __init__(self, env, attitude_weight: float | None = None, dwell: int = 1, keep_margin: float = 0.0):
         super().__init__(env)
+        if attitude_weight is not None:
+            self.w_att = _finite_at_least("attitude_weight", attitude_weight)
+        if isinstance(dwell, bool) or not isinstance(dwell, (int, np.integer)) or dwell < 1:
+            raise ValueError(f"dwell must be an integer >= 1 (decisions), got {dwell!r}")
+        self.dwell = int(dwell)
+        self.keep_margin = _finite_at_least("keep_margin", keep_margin)
         self._work = None
 
     def _prepare(self):
@@ -197,24 +218,26 @@ class TrackGreedyPolicy(TrackPolicy):
         n, P0, Phi, Qd, fr = self._prepare()
         J0 = update_cost(P0, n, fr.lat, fr.h, self.w_pos, self.w_att)
         longest = max([float(cur[T_LEFT])] + [float(cands[j, C_SLEW]) for j in range(n_c)])
-        costs = np.empty(int(math.ceil(longest / self.upd)) + self.n_upd + 1)
+        n_dwell = self.n_upd * self.dwell
+        costs = np.empty(int(math.ceil(longest / self.upd)) + n_dwell + 1)
         # keep
         here = int(cur[T_STAR])
         measuring = here >= 0 and cur[T_PHASE] != 3 and cur[T_DETECTED] > 0.5
         left = float(cur[T_LEFT])
         u_left = int(math.ceil(left / self.upd - 1e-9))
         if measuring:
-            segs = [(u_left, -1, 0.0, 1), (self.n_upd, here, (cur[T_SIGMA] * ARCSEC) ** 2, self._every(cur[T_INTEG]))]
+            segs = [(u_left, -1, 0.0, 1), (n_dwell, here, (cur[T_SIGMA] * ARCSEC) ** 2, self._every(cur[T_INTEG]))]
         else:
-            segs = [(self.n_upd, -1, 0.0, 1)]
+            segs = [(n_dwell, -1, 0.0, 1)]
         m = self._run(P0.copy(), Phi, Qd, n, fr, segs, costs)
-        best, best_score = 0, (J0 - costs[m - 1]) / (m * self.upd)
+        keep_score = (J0 - costs[m - 1]) / (m * self.upd)
+        best, best_score = 0, keep_score + self.keep_margin * abs(keep_score)
         for j in range(n_c):
             if not mask[j + 1]:
                 continue
             c = cands[j]
             u_slew = int(math.ceil(c[C_SLEW] / self.upd - 1e-9))
-            segs = [(u_slew, -1, 0.0, 1), (self.n_upd, int(c[C_STAR]), (c[C_SIGMA] * ARCSEC) ** 2,
+            segs = [(u_slew, -1, 0.0, 1), (n_dwell, int(c[C_STAR]), (c[C_SIGMA] * ARCSEC) ** 2,
                                            self._every(c[C_INTEG]))]
             m = self._run(P0.copy(), Phi, Qd, n, fr, segs, costs)
             score = (J0 - costs[m - 1]) / (m * self.upd)
@@ -227,8 +250,12 @@ class TrackPlannerPolicy(TrackGreedyPolicy):
     """Beam search on the filter's own covariance (module docstring): ``depth`` decisions,
     ``beam`` sequences kept per level."""
 
-    def __init__(self, env, depth: int = 4, beam: int = 3):
-        super().__init__(env)
+    tunable = (Param("depth", 1, 6, integer=True, doc="decisions each sequence looks ahead"),
+               Param("beam", 1, 6, integer=True, doc="sequences kept per level"),
+               _ATTITUDE_WEIGHT)
+
+    def __init__(self, env, depth: int = 4, beam: int = 3, attitude_weight: float | None = None):
+        super().__init__(env, attitude_weight=attitude_weight)
         for name, v in (("depth", depth), ("beam", beam)):
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")

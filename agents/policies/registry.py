@@ -30,24 +30,33 @@ def flag(text: str) -> bool:
 
 
 # name -> (entry point "module:Class", {spec key: (keyword argument, type)})
+_CORRIDOR = {"corridor_sigmas": ("corridor_sigmas", float)}
 HAND_WRITTEN: dict[str, tuple[str, dict[str, tuple[str, Callable[[str], Any]]]]] = {
-    "fixed": ("agents.policies.heuristic:FixedSchedulePolicy", {"period": ("period_steps", int)}),
+    "fixed": ("agents.policies.heuristic:FixedSchedulePolicy", {"period": ("period_steps", int),
+                                                                "rotation": ("rotation", int)}),
     "random": ("agents.policies.heuristic:RandomPolicy", {"seed": ("seed", int)}),
-    "greedy": ("agents.policies.heuristic:GreedySkyPolicy", {"margin": ("margin", float)}),
+    "greedy": ("agents.policies.heuristic:GreedySkyPolicy",
+               {"margin": ("margin", float), **{w: (w, float) for w in ("sun_weight", "moon_weight",
+                                                                         "elevation_weight", "magnitude_weight")},
+                **_CORRIDOR}),
     # a bound, not a policy: see agents/policies/lookahead.py
     "lookahead": ("agents.policies.lookahead:LookaheadPolicy",
                   {"horizon": ("horizon", int), "corridor": ("corridor", flag), "futures": ("futures", int)}),
     # the information-driven manager (one step, or K)
     "info-greedy": ("agents.policies.info_greedy:InfoGreedyPolicy",
-                    {"horizon": ("horizon", int), "continuation": ("continuation", str)}),
+                    {"horizon": ("horizon", int), "continuation": ("continuation", str),
+                     "attitude_weight": ("attitude_weight", float), **_CORRIDOR}),
 }
 
 # the pointing task's (hale_env/StarTrack-v0) policies under the same names: make_policy takes
 # this table for an environment of that id (agents/policies/pointing.py)
 TRACK_POLICIES: dict[str, tuple[str, dict[str, tuple[str, Callable[[str], Any]]]]] = {
     "fixed": ("agents.policies.pointing:TrackFixedPolicy", {"dwell": ("dwell", int)}),
-    "greedy": ("agents.policies.pointing:TrackGreedyPolicy", {}),
-    "planner": ("agents.policies.pointing:TrackPlannerPolicy", {"depth": ("depth", int), "beam": ("beam", int)}),
+    "greedy": ("agents.policies.pointing:TrackGreedyPolicy",
+               {"attitude_weight": ("attitude_weight", float), "dwell": ("dwell", int),
+                "keep_margin": ("keep_margin", float)}),
+    "planner": ("agents.policies.pointing:TrackPlannerPolicy", {"depth": ("depth", int), "beam": ("beam", int),
+                                                                "attitude_weight": ("attitude_weight", float)}),
     "lookahead": ("agents.policies.lookahead:LookaheadPolicy",
                   {"horizon": ("horizon", int), "futures": ("futures", int)}),
 }
@@ -128,7 +137,8 @@ def split_policy_list(text: str) -> list[str]:
             last = unlabelled(specs[-1])[1]
             if ":" in last.partition("=")[0]:
                 name = last.partition(":")[0]
-                if name in HAND_WRITTEN and key in HAND_WRITTEN[name][1]:
+                keys = {*HAND_WRITTEN.get(name, ("", {}))[1], *TRACK_POLICIES.get(name, ("", {}))[1]}
+                if (name in HAND_WRITTEN or name in TRACK_POLICIES) and (key in keys or key == "config"):
                     specs[-1] += "," + piece
                     continue
         specs.append(piece)
@@ -137,9 +147,10 @@ def split_policy_list(text: str) -> list[str]:
 
 def make_policy(spec: str, env):
     """A policy for ``env`` from a spec: ``NAME`` or ``NAME:key=value[,key=value...]`` for the
-    hand-written ones (``fixed:period=20``, ``random:seed=3``, ``greedy:margin=0.3``), the same
-    under a label of its own (``LABEL=NAME:options``, :func:`unlabelled`), ``NAME=ARG`` for a
-    registered loader. Unknown names or keys are a ValueError listing the known ones."""
+    hand-written ones (``fixed:period=20``, ``random:seed=3``, ``greedy:margin=0.3``,
+    ``greedy:config=PATH``: the parameters a policy config holds, :mod:`agents.policies.policy_config`),
+    the same under a label of its own (``LABEL=NAME:options``, :func:`unlabelled`), ``NAME=ARG`` for
+    a registered loader. Unknown names or keys are a ValueError listing the known ones."""
     spec = unlabelled(spec.strip())[1]
     head, sep, rest = spec.partition("=")
     if sep and ":" not in head:  # NAME=ARG
@@ -149,6 +160,15 @@ def make_policy(spec: str, env):
         if policy is None or not callable(getattr(policy, "predict", None)):
             raise TypeError(f"the loader of {head!r} returned {policy!r}, not a policy with predict()")
         return policy
+    _, cls, kwargs = policy_class(spec, env)
+    return cls(env, **kwargs)
+
+
+def policy_class(spec: str, env) -> tuple[str, type, dict[str, Any]]:
+    """(name, class, keyword arguments) of the hand-written policy ``spec`` names for ``env``
+    (``NAME[:options]``, options as :func:`make_policy` takes them, ``config=PATH`` among them), not
+    built: what the tuner (:mod:`agents.tuning`) starts from."""
+    spec = unlabelled(spec.strip())[1]
     name, _, options = spec.partition(":")
     table = TRACK_POLICIES if hasattr(getattr(env.unwrapped, "core", None), "track_actions") else HAND_WRITTEN
     if name not in table:
@@ -156,16 +176,33 @@ def make_policy(spec: str, env):
         raise ValueError(f"unknown policy {name!r} for {getattr(env.spec, 'id', 'this environment')}; known: "
                          f"{', '.join(known)}")
     entry_point, keys = table[name]
-    kwargs = {}
+    cls = load_entry_point(entry_point)
+    kwargs: dict[str, Any] = {}
+    config = None
     for item in filter(None, (s.strip() for s in options.split(","))):
         key, eq, text = item.partition("=")
+        if eq and key == "config":
+            if config is not None:
+                raise ValueError(f"policy {name!r}: config= given twice")
+            config = text.strip()
+            continue
         if not eq or key not in keys:
             raise ValueError(f"policy {name!r}: bad option {item!r}; known options: "
-                             f"{', '.join(f'{k}=<{t.__name__}>' for k, (_, t) in keys.items()) or 'none'}")
+                             f"{', '.join([*(f'{k}=<{t.__name__}>' for k, (_, t) in keys.items()), 'config=<path>'])}")
         kwarg, kind = keys[key]
         kwargs[kwarg] = _parse_value(name, key, text, kind)
-    return load_entry_point(entry_point)(env, **kwargs)
+    if config is not None:
+        from .policy_config import config_kwargs
+
+        from_file = config_kwargs(name, cls, env, config)
+        both = sorted(set(from_file) & set(kwargs))
+        if both:
+            raise ValueError(f"policy {name!r}: {', '.join(both)} given both in the spec and in config={config}: "
+                             f"one source per number")
+        kwargs.update(from_file)
+    return name, cls, kwargs
 
 
-__all__ = ["HAND_WRITTEN", "TRACK_POLICIES", "LOADERS", "flag", "known_policies", "load_entry_point", "make_policy", "register_loader",
+__all__ = ["HAND_WRITTEN", "TRACK_POLICIES", "LOADERS", "flag", "known_policies", "load_entry_point", "make_policy",
+           "policy_class", "register_loader",
            "split_policy_list", "unlabelled"]

@@ -19,7 +19,8 @@ environment's (``gymnasium.make(id, max_episode_steps=K)``).
 
 ``action_masks()`` returns the (N, n) masks (sb3-contrib convention), ``filter_covariance()`` the
 (N, n, n) covariances of the navigators' filters (as the single environment's); ``get_state(i)`` /
-``set_state(i, state)`` save and restore one env. Threads: ``NUMBA_NUM_THREADS`` (default: the
+``set_state(i, state)`` save and restore one env; ``row(i)`` is env i as a single environment's
+view, for a hand-written policy (:mod:`hale_env.envs.rows`). Threads: ``NUMBA_NUM_THREADS`` (default: the
 cores). Stable-Baselines3 consumes it through :class:`agents.sb3.vec.HaleVecEnv`.
 """
 
@@ -41,7 +42,7 @@ from .star_nav import check_reset_options, make_scenario, refuse_action_family, 
 
 # the per-step info keys, as (N,) arrays with their "_key" masks (Gymnasium's vector convention)
 INFO_KEYS = ("time_s", "horizontal_error_m", "mean_horizontal_error_m", "attitude_rms_arcsec", "altitude_error_m",
-             "sensor_set", "cost_sun", "cost_moon", "cost_horizon", "cost_route", "cost_power", "cost", "cross_track_m",
+             "stars_per_sensor", "sensor_set", "cost_sun", "cost_moon", "cost_horizon", "cost_route", "cost_power", "cost", "cross_track_m",
              "along_track_lag_m", "diverged", "envelope_broken")
 
 
@@ -146,6 +147,8 @@ class StarNavVectorEnv(VectorEnv):
         truncated = out["truncated"].copy()
         rewards = out["reward"].astype(np.float64)
         if which.any():
+            # each sensor's stars, averaged over the interval (the single environment's info), (N, 3)
+            out["stars_per_sensor"] = out["records"]["stars"].mean(axis=1)
             every = bool(which.all())
             for key in self.info_keys:
                 infos = self._add_vector_info(infos, key, out[key], which, every)
@@ -187,20 +190,37 @@ class StarNavVectorEnv(VectorEnv):
         return {"core": self.core.get_state(i), "autoreset": bool(self._autoreset[i])}
 
     def set_state(self, i: int, state: dict[str, Any]) -> None:
-        if self._rngs[i] is None:
-            self._rngs[i], _ = seeding.np_random(0)
-        self.core.set_state(i, state["core"], self._rngs[i])
+        self.core.set_state(i, state["core"], self._row_rng(i))
         self._autoreset[i] = state["autoreset"]
         self._started = True
+
+    def _row_rng(self, i: int) -> np.random.Generator:
+        if self._rngs[i] is None:
+            self._rngs[i], _ = seeding.np_random(0)
+        return self._rngs[i]
+
+    def row(self, i: int):
+        """Env i as a single environment's view (:mod:`hale_env.envs.rows`): what a hand-written
+        policy reads of it (its estimate, predicted sky, masks, filter, candidates) and its state,
+        flight i's; reset and step stay the vector environment's. Made once per env."""
+        if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= i < self.num_envs:
+            raise IndexError(f"env index {i!r} is outside 0..{self.num_envs - 1}")
+        views = self.__dict__.setdefault("_row_views", {})
+        if int(i) not in views:
+            from .rows import NavRow, TrackRow
+
+            views[int(i)] = (TrackRow if hasattr(self.core, "track_actions") else NavRow)(self, int(i))
+        return views[int(i)]
 
     # --- infos ---------------------------------------------------------------------------------------
 
     def _add_vector_info(self, infos, key, values, mask, every):
+        rows = mask.reshape(mask.shape + (1,) * (np.ndim(values) - 1))  # a per-env vector's rows
         if key not in infos:
-            infos[key] = np.array(values) if every else np.where(mask, values, np.zeros_like(values))
+            infos[key] = np.array(values) if every else np.where(rows, values, np.zeros_like(values))
             infos[f"_{key}"] = mask.copy()
         else:
-            infos[key] = np.where(mask, values, infos[key])
+            infos[key] = np.where(rows, values, infos[key])
             infos[f"_{key}"] = infos[f"_{key}"] | mask
         return infos
 
