@@ -221,6 +221,37 @@ def _storage_url(storage: str | None, out_dir: Path) -> str:
     return storage
 
 
+class _Deferred:
+    """Ctrl-C held back while the study's bookkeeping runs (a trial asked and marked with its
+    process, a trial told), then raised: a study is never left with a trial half made. Outside the
+    main thread (where signals cannot be handled) it holds nothing back."""
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self.caught, self.previous = False, {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                handler = signal.getsignal(sig)
+                if sig == signal.SIGTERM and handler in (signal.SIG_DFL, signal.SIG_IGN, None):
+                    continue  # SIGTERM only where it ends the run as Ctrl-C does (hale-env tune)
+                self.previous[sig] = signal.signal(sig, self._hold)
+        return self
+
+    def _hold(self, signum, frame):
+        self.caught = True
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+        if self.caught and exc[0] is None:
+            raise KeyboardInterrupt
+        return False
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)
@@ -367,11 +398,14 @@ def tune(env_id: str, scenario: str, policy, trials: int = 30, seeds: tuple[int,
     finished, asked = 0, []
     try:
         while finished < trials:
-            batch = [the_study.ask(distributions) for _ in range(min(jobs, trials - finished))]
-            asked = list(batch)
-            for t in batch:
-                t.set_user_attr("pid", os.getpid())
-                t.set_user_attr("host", socket.gethostname())
+            batch = []
+            for _ in range(min(jobs, trials - finished)):
+                with _Deferred():
+                    t = the_study.ask(distributions)
+                    t.set_user_attr("pid", os.getpid())
+                    t.set_user_attr("host", socket.gethostname())
+                    batch.append(t)
+                    asked.append(t)
             t0 = time.perf_counter()
             if ray or ray_address:
                 from hale_env.distributed import ray_map
@@ -389,11 +423,12 @@ def tune(env_id: str, scenario: str, policy, trials: int = 30, seeds: tuple[int,
             seconds = (time.perf_counter() - t0) / len(batch)
             for t, (returns, errors) in zip(batch, outcomes):
                 d = np.asarray(returns) - inc_return
-                t.set_user_attr("returns", [float(x) for x in returns])
-                t.set_user_attr("mean_position_error_m", float(np.mean(errors)))
-                t.set_user_attr("seconds", seconds)
-                the_study.tell(t, float(d.mean()))
-                asked.remove(t)
+                with _Deferred():
+                    t.set_user_attr("returns", [float(x) for x in returns])
+                    t.set_user_attr("mean_position_error_m", float(np.mean(errors)))
+                    t.set_user_attr("seconds", seconds)
+                    the_study.tell(t, float(d.mean()))
+                    asked.remove(t)
                 finished += 1
                 bar.update()
             bar.set_postfix(best=f"{the_study.best_value:+.3f}")

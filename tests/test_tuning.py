@@ -311,3 +311,42 @@ def test_trials_flown_in_worker_processes_score_as_in_process(tmp_path):
         values[jobs] = {t["number"]: t["value"] for t in result["trials"]}
     assert values[1][0] == values[2][0] == 0.0
     assert values[1][1] == values[2][1] and values[1][1] != 0.0
+
+
+def test_ctrl_c_keeps_the_finished_trials_and_the_same_command_goes_on(tmp_path):
+    """SIGINT to a running hale-env tune: exit 130 with one line, the finished trials in the study,
+    none left running; the same command then adds its trials to them."""
+    import signal
+    import time
+
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "hale_env", "tune", "--env", "hale_env/StarNav-v0", "--scenario", "day-cruise",
+           "--policy", "greedy", "--override", "episode_s=120", "--seeds", "0:2", "--held-out", "0", "--no-progress",
+           "--no-plot", "--out", str(tmp_path), "--study", "cut"]
+    proc = subprocess.Popen(cmd + ["--trials", "500"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=env)
+    storage = f"sqlite:///{(tmp_path / 'study.db').resolve()}"
+    deadline = time.monotonic() + 300
+    done = 0
+    while time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.5)
+        try:
+            done = sum(t.state.name == "COMPLETE" for t in optuna.load_study(study_name="cut", storage=storage).trials)
+        except KeyError:  # the study is not made yet
+            continue
+        if done >= 3:
+            break
+    assert proc.poll() is None and done >= 3, "the study should be running with trials done"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err[-2000:]
+    assert "interrupted" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    trials = optuna.load_study(study_name="cut", storage=storage).trials
+    kept = [t for t in trials if t.state.name == "COMPLETE"]
+    assert len(kept) >= 3 and not [t for t in trials if t.state.name == "RUNNING"]
+    again = subprocess.run(cmd + ["--trials", "2"], capture_output=True, text=True, env=env, timeout=300)
+    assert again.returncode == 0, again.stderr[-2000:]
+    after = optuna.load_study(study_name="cut", storage=storage).trials
+    assert sum(t.state.name == "COMPLETE" for t in after) == len(kept) + 2
+    assert [(t.number, t.value) for t in after if t.number in {k.number for k in kept}] == \
+        [(t.number, t.value) for t in kept]
