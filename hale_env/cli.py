@@ -593,11 +593,13 @@ def kernels_cached() -> bool | None:
     """Whether numba's cache holds the flight's kernels compiled for this machine (None: cannot tell).
 
     The flight's loop is the largest of them; with no cache for it (a fresh install, a new CPU, a
-    changed kernel) the first run compiles them all, which takes minutes before a bar moves."""
+    changed kernel) the first run compiles them all, which takes minutes before a bar moves. A
+    single environment flies the serial loop, a vector environment the parallel one: either cached
+    means the kernels have been compiled here (a run that needs the other compiles that one alone)."""
     try:
-        from .flight.loop import advance_batch
+        from .flight.loop import advance_batch, advance_serial
 
-        return Path(advance_batch._cache._cache_file._index_path).exists()
+        return any(Path(k._cache._cache_file._index_path).exists() for k in (advance_serial, advance_batch))
     except Exception:  # numba's cache layout is its own: if it changes, say nothing rather than fail
         return None
 

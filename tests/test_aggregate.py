@@ -150,6 +150,23 @@ def test_bad_inputs_name_what_is_wrong(tmp_path, two_tasks):
     assert sorted(twice.rows["fixed"]) == [0, 1, 2]
     with pytest.raises(ValueError, match="seed 0 of policy 'fixed' appears twice with different results"):
         load_task("A", [tmp_path / "e.csv", tmp_path / "f.csv"])
+    # a cell that is no finite number (a NaN row would make every mean and interval NaN): refused, named
+    text = (tmp_path / "f.csv").read_text().splitlines()
+    for cell, match in (("nan", r"line 3: mean_position_error_m is 'nan', not a finite number"),
+                        ("inf", r"line 3: mean_position_error_m is 'inf', not a finite number"),
+                        ("x", r"line 3: mean_position_error_m is 'x', not a number")):
+        bad = text[:]
+        fields = bad[2].split(",")
+        fields[2] = cell
+        bad[2] = ",".join(fields)
+        (tmp_path / "nan.csv").write_text("\n".join(bad) + "\n")
+        with pytest.raises(ValueError, match=f"task 'A': .*nan.csv, {match}"):
+            load_task("A", [tmp_path / "nan.csv"])
+    bad = text[:]
+    bad[1] = bad[1].replace("fixed,0,", "fixed,1.5,", 1)
+    (tmp_path / "nan.csv").write_text("\n".join(bad) + "\n")
+    with pytest.raises(ValueError, match="line 2: seed is '1.5', not a whole number"):
+        load_task("A", [tmp_path / "nan.csv"])
     with pytest.raises(ValueError, match="task 'A' has no policy 'dqn'"):
         score_matrices(two_tasks, ["dqn"], "mean_position_error_m", "fixed")
     shifted = _task("C", {"fixed": np.full(30, 900.0), "greedy": np.full(30, 800.0)}, seeds=range(30))

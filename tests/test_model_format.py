@@ -144,8 +144,20 @@ def _poisoned_sb3_zip(folder: Path, marker: Path) -> Path:
                 data["lr_schedule"][":serialized:"] = base64.b64encode(_payload(marker)).decode()
                 body = json.dumps(data).encode()
             out.writestr(name, body)
-    (folder / "poisoned.json").write_text(json.dumps({"algo": "ppo", "env_id": SENSORS, "scenario": "day-cruise"}))
+    (folder / "poisoned.json").write_text(json.dumps(_sb3_sidecar("ppo")))
     return path
+
+
+def _sb3_sidecar(algo: str | None) -> dict:
+    """A whole Stable-Baselines3 metadata JSON of a StarNav-v0 / day-cruise model (the committed
+    model's record: its scenario as resolved, its spaces), with ``algo`` (left out for None): one
+    that every other check passes, so that what a test states is what refuses it."""
+    meta = read_metadata(builtin_dir() / "maskable-ppo_StarNav-v0_day-cruise.zip")
+    side = {k: v for k, v in meta.items() if k not in ("format", "format_version", "vecnormalize", "optimizer", "algo")}
+    side["vecnormalize"] = None
+    if algo is not None:
+        side["algo"] = algo
+    return side
 
 
 def test_a_pickled_payload_in_a_models_data_never_runs_without_the_trust_flag(tmp_path, capsys):
@@ -156,9 +168,9 @@ def test_a_pickled_payload_in_a_models_data_never_runs_without_the_trust_flag(tm
         load_model(path)
     with pytest.raises(UntrustedModelError, match="--trust-model"):
         SB3Policy.load(path, env, check_scenario=False)
+    # the scenario as the sidecar records it (no override), so that no other check stands in the way
     argv = ["evaluate", "--env", "StarNav-v0", "--scenario", "day-cruise", "--policies", f"fixed,ppo={path}",
-            "--episodes", "1", "--override", "episode_s=120", "--out", str(tmp_path / "out"), "--no-plot",
-            "--no-progress"]
+            "--episodes", "1", "--out", str(tmp_path / "out"), "--no-plot", "--no-progress"]
     assert cli_main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "Stable-Baselines3 zip, refused" in err[0] and "--trust-model" in err[0], err
@@ -224,7 +236,7 @@ def _damaged(tmp_path: Path, normalised: Path) -> list[tuple[Path, str]]:
                              else z.read(entry))
         cases.append((p, says))
     # a Stable-Baselines3 zip whose metadata JSON lacks its algorithm, or is a list
-    for name, side, says in (("noalgo", {"env_id": SENSORS}, "no 'algo'"),
+    for name, side, says in (("noalgo", _sb3_sidecar(None), "no 'algo'"),
                              ("sidelist", ["ppo"], "must be a JSON object .* got a list")):
         p = tmp_path / f"{name}.zip"
         load_model(normalised).save(p)

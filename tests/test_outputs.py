@@ -188,6 +188,53 @@ def test_every_output_folder_is_checked_before_any_episode(tmp_path, capsys, mon
     assert not (tmp_path / "o2" / JOURNAL_NAME).exists()
 
 
+def test_a_csv_into_a_missing_folder_is_made_before_any_episode(tmp_path, capsys, monkeypatch):
+    """--csv into folders that do not exist yet: they are made (and written to) before the first
+    episode, so the CSV is written at the end rather than lost after every episode was flown."""
+    import agents.evaluation.harness as harness
+
+    target = tmp_path / "not" / "yet" / "x.csv"
+    seen = []
+    real = harness.rollout
+
+    def rollout(*args, **kwargs):  # the folder must be there when the first episode starts
+        seen.append(target.parent.is_dir())
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(harness, "rollout", rollout)
+    assert cli_main(_cli(tmp_path / "o", "--csv", str(target))) == 0
+    assert seen and all(seen), "episodes were flown before the CSV's folder was made"
+    assert target.read_text().startswith("policy,seed,")
+
+
+def test_a_full_disk_while_a_plot_is_written_is_one_line_and_leaves_no_broken_png(tmp_path, capsys, monkeypatch):
+    """The disk fills while a figure's PNG is flushed (its temporary file's fsync fails): exit 2
+    with one line naming the cause and --resume, no PNG half written nor a temporary file left,
+    every episode in the journal; --resume then writes the report."""
+    import agents.common as common
+
+    real = common.os.fsync
+
+    def full(fd):
+        name = os.readlink(f"/proc/self/fd/{fd}")
+        if ".png." in name and name.endswith(".tmp"):
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real(fd)
+
+    monkeypatch.setattr(common.os, "fsync", full)
+    out = tmp_path / "out"
+    argv = [a for a in _cli(out) if a != "--no-plot"]
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "No space left on device" in err[0] and "--resume" in err[0], err
+    left = sorted(p.name for p in out.iterdir())
+    assert not [n for n in left if n.endswith((".png", ".tmp"))], left
+    assert len(read_journal(out / JOURNAL_NAME)[1]) == 4, "an episode flown is lost"
+    monkeypatch.setattr(common.os, "fsync", real)
+    assert cli_main([*argv, "--resume"]) == 0
+    assert (out / "evaluation_time.png").stat().st_size > 0
+
+
 def test_each_policys_wall_time_per_decision_is_in_the_json_and_the_table(tmp_path, capsys):
     """A policy that sleeps 20 ms a decision takes at least that per decision (time.sleep's floor);
     the fixed schedule, which looks anything up, far less."""

@@ -93,6 +93,9 @@ def test_the_vector_env_honours_gymnasiums_vector_contract():
     assert np.array_equal(a, b) and np.array_equal(a, c)
     with pytest.raises(ValueError, match="one action per env"):
         venv.step(np.zeros(3, dtype=np.int64))
+    for wrong in (0, np.int64(1), None, [], np.zeros((), dtype=np.int64)):  # a single env's action, or none
+        with pytest.raises(ValueError, match=r"one action per env \(2\)"):
+            venv.step(wrong)
     with pytest.raises(ValueError, match="one seed per env"):
         venv.reset(seed=[1, 2, 3])
     with pytest.raises(ValueError, match="autoreset_mode"):

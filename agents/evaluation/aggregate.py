@@ -58,9 +58,26 @@ def parse_task(spec: str) -> tuple[str, list[Path]]:
     return name.strip(), [Path(p) for p in paths.split("+")]
 
 
+def _number(text, column: str, where: str, whole: bool = False):
+    """A CSV cell as a finite number (a whole one for ``whole``), or a ValueError naming the file,
+    its line and the column: a NaN or an infinity would poison every mean and interval after it."""
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: {column} is {text!r}, not a number") from None
+    if not np.isfinite(value):
+        raise ValueError(f"{where}: {column} is {text!r}, not a finite number (an evaluation writes none)")
+    if whole:
+        if value != int(value) or value < 0:
+            raise ValueError(f"{where}: {column} is {text!r}, not a whole number >= 0")
+        return int(value)
+    return value
+
+
 def load_task(name: str, paths: list[Path]) -> Task:
     """The rows of one task from evaluation CSVs; a seed twice for one policy, a missing file or
-    column is a ValueError naming the task and what is wrong."""
+    column, a cell that is not a finite number is a ValueError naming the task, the file, the line
+    and what is wrong."""
     rows: dict[str, dict[int, dict[str, float]]] = {}
     for path in paths:
         if not path.is_file():
@@ -71,9 +88,10 @@ def load_task(name: str, paths: list[Path]) -> Task:
             if missing:
                 raise ValueError(f"task {name!r}: {path} is not an evaluation CSV (no column {', '.join(missing)})")
             for r in reader:
-                seed = int(r["seed"])
+                where = f"task {name!r}: {path}, line {reader.line_num}"
+                seed = _number(r["seed"], "seed", where, whole=True)
                 per = rows.setdefault(r["policy"], {})
-                values = {k: float(r[k]) for k in (*SCORABLE, *CONSTRAINT)}
+                values = {k: _number(r[k], k, where) for k in (*SCORABLE, *CONSTRAINT)}
                 if seed in per and per[seed] != values:
                     raise ValueError(f"task {name!r}: seed {seed} of policy {r['policy']!r} appears twice with "
                                      f"different results")
