@@ -316,7 +316,8 @@ class StarNavEnv(CoreEnv):
     * v0: initial release (not yet published; during its development the observation gained
       ``sensor_*_log1p_predicted_stars``, 41 -> 44 elements, then ``route_cross_track`` and
       ``route_along_track_lag``, 44 -> 46, and models saved before load with an "observation
-      space differs" error).
+      space differs" error; later the native vector environment's step infos gained
+      ``stars_per_sensor``, the single environment's, its observations, rewards and ends unchanged).
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 4}

@@ -399,7 +399,9 @@ class StarTrackEnv(CoreEnv):
 
     Version History
     ---------------
-    * v0: initial release.
+    * v0: initial release (not yet published; during its development the native vector
+      environment's step infos gained ``stars_per_sensor``, the single environment's, its
+      observations, rewards and ends unchanged).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
