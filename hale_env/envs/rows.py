@@ -33,6 +33,8 @@ from .star_track import StarTrackEnv
 _SHARED = frozenset({"scenario", "sensor_sets", "actions", "sensors", "onboard", "sky_on", "route", "speed_mps",
                      "corridor_m", "step_limit", "track_actions", "n_trackers", "K", "layout", "parallel",
                      "_k_rec"})
+# the core's methods of one flight, core.method(i, ...): called with index 0, flight i's
+_INDEXED = frozenset({"time", "estimated_offsets", "position_sigma_m", "transition", "get_state", "set_state"})
 # the core's per-flight arrays: flight i's slice (a view, so it follows the flight)
 _SLICED = frozenset({"steps", "alt_cmd", "route_alt_offset", "last", "n_last", "plans", "measured"})
 
@@ -95,6 +97,13 @@ class RowCore:
             return getattr(core, name)
         if name in _SLICED:
             return getattr(core, name)[self._i:self._i + 1]
+        if name in _INDEXED:  # core.method(i, ...) of one flight: index 0 here is flight i there
+            method, i = getattr(core, name), self._i
+
+            def of_flight_i(index: int, *args, **kwargs):
+                _only_zero(index)
+                return method(i, *args, **kwargs)
+            return of_flight_i
         raise AttributeError(f"{name!r} of the environment's core is not part of a row view (env {self._i} of a "
                              f"vector environment)")
 
@@ -126,30 +135,6 @@ class RowCore:
         _only_zero(i)
         sky_i = self.predicted_sky()[0] if sky is None else np.asarray(sky)[0]
         return self._core.sensor_sets.index(self._core._rule_sensors(sky_i))
-
-    def time(self, i: int) -> float:
-        _only_zero(i)
-        return self._core.time(self._i)
-
-    def estimated_offsets(self, i: int):
-        _only_zero(i)
-        return self._core.estimated_offsets(self._i)
-
-    def position_sigma_m(self, i: int):
-        _only_zero(i)
-        return self._core.position_sigma_m(self._i)
-
-    def transition(self, i: int):
-        _only_zero(i)
-        return self._core.transition(self._i)
-
-    def get_state(self, i: int) -> dict[str, Any]:
-        _only_zero(i)
-        return self._core.get_state(self._i)
-
-    def set_state(self, i: int, state: dict[str, Any], rng: np.random.Generator) -> None:
-        _only_zero(i)
-        self._core.set_state(self._i, state, rng)
 
     def step(self, actions, which) -> dict[str, Any]:
         """Fly flight i alone one decision interval under ``actions[0]`` (``which`` (1,)): the
