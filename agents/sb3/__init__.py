@@ -7,7 +7,8 @@
   (:func:`save_model`, :func:`load_model`, the checks that it fits its environment and its
   scenario; a Stable-Baselines3 zip only when trusted);
 * :mod:`~agents.sb3.policy`: :class:`SB3Policy`, a loaded model behind the ``predict`` every
-  hale-env policy answers (:class:`FrameStack` for a frame-stacked one);
+  hale-env policy answers (:class:`FrameStack` for a frame-stacked one, :class:`MlpActor` the
+  numpy actor that answers its deterministic decisions);
 * :mod:`~agents.sb3.hyperparameters`: the hyperparameter files ``configs/agents/ALGO.yaml``;
 * :mod:`~agents.sb3.train`: a training run (:class:`TrainConfig`, :func:`agents.sb3.train.train`).
 
@@ -22,7 +23,7 @@ from .hyperparameters import (CONFIG_DIR, activation_classes, allowed_keys, load
 from .model import (ModelFileError, UntrustedModelError, check_model_fits_its_scenario, convert_model, frame_stack_of,
                     load_model, metadata_path, read_metadata, resolve_model_path, save_model, stacked_space,
                     vecnormalize_path)
-from .policy import FrameStack, SB3Policy
+from .policy import FrameStack, MlpActor, SB3Policy
 from .train import TrainConfig  # not train(): the name agents.sb3.train stays the module
 
 
@@ -35,7 +36,7 @@ def __getattr__(name):
 
 
 __all__ = ["ALGOS", "CONFIG_DIR", "EVAL_SEED_OFFSET", "START_METHOD", "VEC_KINDS", "FlattenMultiDiscrete", "FrameStack",
-           "HaleVecEnv", "ModelFileError", "SB3Policy", "TrainConfig", "UntrustedModelError", "activation_classes",
+           "HaleVecEnv", "MlpActor", "ModelFileError", "SB3Policy", "TrainConfig", "UntrustedModelError", "activation_classes",
            "algo_class", "allowed_keys", "check_model_fits_its_scenario", "convert_model", "frame_stack_of",
            "load_hyperparameters", "load_model", "make_env_fn", "make_vec_env", "metadata_path", "needs_flattening",
            "read_metadata", "resolve_model_path", "save_model", "stacked_space", "validate_hyperparameters",

@@ -3,7 +3,9 @@
 :class:`SB3Policy` puts a loaded model behind the ``predict(...)`` every hale-env policy answers,
 in the environment's own action space and obeying ``action_masks``; :class:`FrameStack` stacks
 the observations of a model trained on stacked ones (SB3's VecFrameStack) as it saw them in
-training.
+training; :class:`MlpActor` is the actor network of an MLP actor-critic model in numpy, which
+answers a deterministic decision without torch's per-call overhead (one observation: some
+20 microseconds against Stable-Baselines3's ``predict`` of 0.5 ms).
 """
 
 from __future__ import annotations
@@ -50,6 +52,133 @@ class FrameStack:
         return self.stacked.copy()
 
 
+def _relu(x: np.ndarray) -> np.ndarray:
+    return np.maximum(x, np.float32(0.0))
+
+
+class MlpActor:
+    """The actor of an MLP actor-critic model (PPO, A2C, MaskablePPO with ``MlpPolicy``) in numpy:
+    the policy network's layers and the action head, their weights copied once as float32 (the
+    dtype torch computes in), answering the deterministic action of a batch of observations.
+
+    The answer is the model's: per row (per component for MultiDiscrete) the allowed action of
+    the highest logit, with a disallowed logit replaced by -1e8 as sb3-contrib's masked
+    distribution replaces it, so that a row with nothing allowed answers 0 as it does; the
+    softmax that torch applies before its argmax is monotone and is left out. The matrix
+    products are numpy's (OpenBLAS) rather than torch's, so a logit may differ from torch's in
+    its last bits; the actions agree unless two allowed logits agree to float32 rounding
+    (tests/test_sb3_fast_inference.py compares them on flown observations of every committed
+    model).
+
+    :meth:`of` returns None for a model outside that form (another feature extractor, an
+    activation other than tanh, ReLU or identity, a continuous or recurrent policy, a
+    non-vector observation), which :class:`SB3Policy` then answers through torch."""
+
+    _MASKED = np.float32(-1e8)
+
+    def __init__(self, layers: list, head: tuple[np.ndarray, np.ndarray], nvec: np.ndarray | None, start: int):
+        self.layers = layers  # [(W^T (in, out), b (out,), activation or None), ...]
+        self.head = head
+        self.nvec = nvec  # None for Discrete
+        self.start = int(start)
+
+    @classmethod
+    def of(cls, model) -> "MlpActor | None":
+        """The numpy actor of ``model``, or None where the model is not of the form it covers."""
+        try:
+            from stable_baselines3.common.distributions import CategoricalDistribution, MultiCategoricalDistribution
+            from stable_baselines3.common.policies import ActorCriticPolicy
+            from stable_baselines3.common.preprocessing import is_image_space
+            from stable_baselines3.common.torch_layers import FlattenExtractor
+            from torch import nn
+        except ImportError:  # pragma: no cover - the [rl] extra brings them
+            return None
+        kinds: tuple = (ActorCriticPolicy,)
+        try:
+            from sb3_contrib.common.maskable.policies import MaskableActorCriticPolicy
+            kinds += (MaskableActorCriticPolicy,)
+        except ImportError:  # pragma: no cover - the [rl] extra brings it
+            pass
+        policy = getattr(model, "policy", None)
+        if type(policy).__name__.startswith("Recurrent") or not isinstance(policy, kinds):
+            return None
+        space = policy.observation_space
+        if (not isinstance(space, spaces.Box) or len(space.shape) != 1 or is_image_space(space)
+                or not np.issubdtype(space.dtype, np.floating)):
+            return None
+        extractor = policy.pi_features_extractor
+        if type(extractor) is not FlattenExtractor:
+            return None
+        if not isinstance(policy.action_dist, (CategoricalDistribution, MultiCategoricalDistribution)):
+            # sb3-contrib's masked distributions are their own classes: match them by name
+            if type(policy.action_dist).__name__ not in ("MaskableCategoricalDistribution",
+                                                            "MaskableMultiCategoricalDistribution"):
+                return None
+        activations = {nn.Tanh: np.tanh, nn.ReLU: _relu, nn.Identity: None}
+        layers: list = []
+        for module in policy.mlp_extractor.policy_net:
+            if type(module) is nn.Linear:
+                layers.append([module.weight.detach().cpu().numpy().astype(np.float32).T.copy(),
+                               module.bias.detach().cpu().numpy().astype(np.float32).copy(), None])
+            elif type(module) in activations and layers and layers[-1][2] is None:
+                layers[-1][2] = activations[type(module)]
+            else:
+                return None
+        net = policy.action_net
+        if type(net) is not nn.Linear:
+            return None
+        head = (net.weight.detach().cpu().numpy().astype(np.float32).T.copy(),
+                net.bias.detach().cpu().numpy().astype(np.float32).copy())
+        action_space = policy.action_space
+        if isinstance(action_space, spaces.Discrete):
+            nvec, start = None, int(action_space.start)
+        elif isinstance(action_space, spaces.MultiDiscrete) and action_space.nvec.ndim == 1 \
+                and not np.any(getattr(action_space, "start", 0)):
+            nvec, start = np.asarray(action_space.nvec, dtype=np.int64), 0
+        else:
+            return None
+        if head[0].shape[1] != (int(nvec.sum()) if nvec is not None else int(action_space.n)):
+            return None
+        return cls([tuple(layer) for layer in layers], head, nvec, start)
+
+    def logits(self, obs: np.ndarray) -> np.ndarray:
+        """(n, sum of the action counts) float32 logits of the (n, d) observations."""
+        x = np.asarray(obs, dtype=np.float32)
+        for w, b, act in self.layers:
+            x = x @ w + b
+            if act is not None:
+                x = act(x)
+        w, b = self.head
+        return x @ w + b
+
+    def act(self, obs: np.ndarray, masks: np.ndarray | None = None, empty_allows_all: bool = False) -> np.ndarray:
+        """The deterministic actions of the (n, d) observations: (n,) for Discrete, (n, k) for
+        MultiDiscrete; ``masks`` (n, sum of the counts) bool, the components' masks side by side.
+        A row (a component) with nothing allowed answers 0, as sb3-contrib's masked distribution
+        does, or with ``empty_allows_all`` its highest logit, as :class:`SB3Policy` reads a mask
+        for a model that learned without masks."""
+        logits = self.logits(obs)
+        if self.nvec is None:
+            if masks is not None:
+                masks = np.asarray(masks, dtype=bool).reshape(logits.shape)
+                if empty_allows_all:
+                    masks = masks | ~masks.any(axis=1, keepdims=True)
+                logits = np.where(masks, logits, self._MASKED)
+            return np.argmax(logits, axis=1) + self.start
+        cuts = np.cumsum(self.nvec)[:-1]
+        parts = np.split(logits, cuts, axis=1)
+        mparts = [None] * len(parts) if masks is None else \
+            np.split(np.asarray(masks, dtype=bool).reshape(logits.shape), cuts, axis=1)
+        out = []
+        for part, m in zip(parts, mparts):
+            if m is not None:
+                if empty_allows_all:
+                    m = m | ~m.any(axis=1, keepdims=True)
+                part = np.where(m, part, self._MASKED)
+            out.append(np.argmax(part, axis=1))
+        return np.stack(out, axis=1)
+
+
 class SB3Policy:
     """A trained model behind the ``predict`` of every hale-env policy, acting in the
     environment's own action space.
@@ -70,11 +199,15 @@ class SB3Policy:
       renormalised over the allowed actions when ``deterministic=False``; DQN chooses the
       allowed action with the highest Q-value (epsilon-greedy among the allowed actions, with
       the model's final exploration rate, when ``deterministic=False``). Where the model's own
-      choice is allowed it is the one returned.
+      choice is allowed it is the one returned;
+    * with ``fast`` (the default) a deterministic decision of an MLP actor-critic model is
+      answered by :class:`MlpActor`, the actor's weights as they were when this policy was made,
+      in numpy; with ``fast=False``, a stochastic decision or a model of another form, through
+      torch.
     """
 
     def __init__(self, model, action_space: spaces.Space | None = None, vecnormalize=None,
-                 metadata: dict[str, Any] | None = None, seed: int | None = None):
+                 metadata: dict[str, Any] | None = None, seed: int | None = None, fast: bool = True):
         from sb3_contrib import MaskablePPO
         from stable_baselines3 import DQN
 
@@ -96,10 +229,12 @@ class SB3Policy:
         if problem:
             raise ValueError(f"action space differs: {problem}")
         self._rng = np.random.default_rng(seed)
+        # deterministic decisions of an MLP actor-critic in numpy (MlpActor), the rest through torch
+        self._actor = MlpActor.of(model) if fast and not self._dqn else None
 
     @classmethod
     def load(cls, path: str | Path, env: gym.Env | None = None, seed: int | None = None,
-             check_scenario: bool = True, trust: bool = False) -> "SB3Policy":
+             check_scenario: bool = True, trust: bool = False, fast: bool = True) -> "SB3Policy":
         """The policy of a model saved by :func:`agents.sb3.model.save_model` (``path``, or
         ``builtin:ID`` for the committed model of an id), checked against ``env`` if given (its
         id and spaces) and, with ``check_scenario``, against the scenario it was trained on: a
@@ -118,7 +253,7 @@ class SB3Policy:
             action_space = space_from_description(meta["action_space"])
         else:
             action_space = model.action_space
-        return cls(model, action_space, load_vecnormalize(path, meta, trust=trust), meta, seed)
+        return cls(model, action_space, load_vecnormalize(path, meta, trust=trust), meta, seed, fast)
 
     @property
     def name(self) -> str:
@@ -130,12 +265,25 @@ class SB3Policy:
 
         obs = np.asarray(observation, dtype=self.observation_space.dtype)
         if self.vecnormalize is not None:
-            obs = self.vecnormalize.normalize_obs(obs).astype(self.observation_space.dtype)
+            obs = self._normalised(obs)
         vectorized = is_vectorized_observation(obs, self.observation_space)
         if self._stack is not None:
             stacked = self._stack(obs if vectorized else obs[None], episode_start)
             obs, vectorized = (stacked, True) if vectorized else (stacked[0], False)
-        if self._maskable:
+        if self._actor is not None and deterministic and state is None:
+            batch = obs if vectorized else obs[None]
+            masks = None
+            if action_masks is not None:
+                masks = np.asarray(action_masks, dtype=bool)
+                width = self._actor.head[0].shape[1]
+                if masks.size != batch.shape[0] * width:
+                    raise ValueError(f"action_masks has shape {masks.shape}; {batch.shape[0]} observation(s) of this "
+                                     f"model's action space {self.action_space} need {width} entries each")
+                masks = masks.reshape(batch.shape[0], width)
+            action = self._actor.act(batch, masks, empty_allows_all=not self._maskable)
+            if not vectorized:
+                action = action[0]
+        elif self._maskable:
             action, state = self.model.predict(obs, state, episode_start, deterministic, action_masks=action_masks)
         elif action_masks is None:
             action, state = self.model.predict(obs, state, episode_start, deterministic)
@@ -148,6 +296,18 @@ class SB3Policy:
             if not vectorized:
                 action = action[0]
         return np.asarray(action, dtype=np.int64), state
+
+    def _normalised(self, obs: np.ndarray) -> np.ndarray:
+        """``obs`` normalised by the model's VecNormalize statistics: for one array of
+        statistics VecNormalize's own arithmetic (clip((obs - mean) / sqrt(var + eps))) written
+        out, without the deep copy its ``normalize_obs`` makes of the input first."""
+        vn = self.vecnormalize
+        rms = getattr(vn, "obs_rms", None)
+        if vn.norm_obs and isinstance(obs, np.ndarray) and hasattr(rms, "mean") and hasattr(rms, "var"):
+            out = np.clip((obs - rms.mean) / np.sqrt(rms.var + vn.epsilon), -vn.clip_obs, vn.clip_obs)
+        else:
+            out = vn.normalize_obs(obs)
+        return out.astype(self.observation_space.dtype)
 
     # masked choices for the algorithms that learned without masks
 
@@ -195,4 +355,4 @@ class SB3Policy:
         return best + int(getattr(self.action_space, "start", 0))
 
 
-__all__ = ["FrameStack", "SB3Policy"]
+__all__ = ["FrameStack", "MlpActor", "SB3Policy"]
