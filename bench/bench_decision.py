@@ -8,8 +8,8 @@ length, its own decisions flown), each committed model's ``SB3Policy.predict`` o
 with the environment's mask: through the numpy actor
 (:class:`agents.sb3.policy.MlpActor`, the default) and through Stable-Baselines3's torch path
 (``fast=False``), the two taking turns in ``--rounds`` rounds, the best round kept (this shared
-machine's timings scatter by tens of per cent); then a batch of ``--batch`` observations at once,
-decisions per second. Printed: microseconds per decision, the numpy path's speed-up over torch,
+machine's timings scatter by tens of per cent); then a batch of ``--batch`` observations at once
+(the best round), decisions per second. Printed: microseconds per decision, the numpy path's speed-up over torch,
 and the distilled planner's time as a fraction of the planner's (the pointing task's goal: at
 most 1 %). Torch on one thread, as in training. ``--json PATH`` writes the figures.
 """
@@ -68,10 +68,9 @@ def main() -> None:
             ap.error(f"--{name} must be at least 1, got {getattr(args, name)}")
     import torch
 
+    from agents.policies.registry import make_policy
     from agents.sb3.model import builtin_dir, read_metadata
     from agents.sb3.policy import SB3Policy
-
-    from agents.policies.registry import make_policy
 
     torch.set_num_threads(1)
     track = gymnasium.make(TRACK[0], scenario=TRACK[1])
@@ -86,16 +85,17 @@ def main() -> None:
         env = gymnasium.make(meta["env_id"], scenario=meta["scenario"])
         fast, slow = SB3Policy.load(path, env), SB3Policy.load(path, env, fast=False)
         x, m, _ = _flown(env, slow, args.decisions)  # the model's own flight (its torch answers)
-        times = {"numpy": [], "torch": []}
+        rows = np.arange(args.batch) % len(x)  # the flight's observations repeated to the batch's size
+        xb, mb = x[rows], m[rows]
+        times = {"numpy": [], "torch": [], "batch": []}
         for _ in range(args.rounds):
             times["numpy"].append(_per_decision(fast, x, m))
             times["torch"].append(_per_decision(slow, x, m))
+            t0 = time.perf_counter()
+            fast.predict(xb, action_masks=mb)
+            times["batch"].append(time.perf_counter() - t0)
         best = {k: min(v) for k, v in times.items()}
-        xb = np.concatenate([x] * (args.batch // len(x) + 1))[:args.batch]
-        mb = np.concatenate([m] * (args.batch // len(m) + 1))[:args.batch]
-        t0 = time.perf_counter()
-        fast.predict(xb, action_masks=mb)
-        batch_rate = args.batch / (time.perf_counter() - t0)
+        batch_rate = args.batch / best["batch"]
         entry = {"numpy_s": best["numpy"], "torch_s": best["torch"], "speedup": best["torch"] / best["numpy"],
                  "batch_decisions_per_s": batch_rate}
         if meta["env_id"] == TRACK[0]:

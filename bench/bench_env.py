@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "2")  # the vector env's threads; set per measurement below
@@ -42,7 +41,7 @@ import numba  # noqa: E402
 import numpy as np  # noqa: E402
 
 import hale_env  # noqa: E402,F401
-from common import write_json  # noqa: E402  (bench/common.py)
+from common import cpu_name, write_json  # noqa: E402  (bench/common.py)
 from hale_env.envs.actions import sample_allowed, sample_allowed_batch  # noqa: E402
 
 IDS = ("hale_env/StarNav-v0", "hale_env/StarNavManoeuvre-v0", "hale_env/StarNavJoint-v0")
@@ -209,11 +208,11 @@ def main() -> None:
     cores = os.cpu_count()
     threads = min(2, numba.config.NUMBA_NUM_THREADS)
     if args.track:
-        out = {"cpu": platform.processor() or platform.machine(), "cores": cores, **pointing_task(args)}
+        out = {"cpu": cpu_name(), "cores": cores, **pointing_task(args)}
         write_json(args.json, out)
         return
     out: dict = {"scenario": args.scenario, "decision_interval_s": 60, "num_envs": args.num_envs,
-                 "cpu": platform.processor() or platform.machine(), "cores": cores}
+                 "cpu": cpu_name(), "cores": cores}
     print(f"scenario {args.scenario}, 60 s per step, random masked actions, resets included; {cores} cores")
     print(f"{'what':>52}  {'steps/s':>9}  {'x real time':>11}")
 

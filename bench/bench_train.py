@@ -30,14 +30,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import time
 
 os.environ.setdefault("NUMBA_NUM_THREADS", "2")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 from bench_env import train_rate  # noqa: E402  (bench/bench_env.py: SB3 MaskablePPO's figure)
-from common import write_json  # noqa: E402
+from common import cpu_name, write_json  # noqa: E402
 
 ENV_ID = "hale_env/StarNav-v0"
 CASES = {  # name -> (env runners, flights per runner, vector mode, numba threads per runner)
@@ -96,7 +95,7 @@ def main() -> None:
     import ray
 
     out: dict = {"env_id": ENV_ID, "scenario": args.scenario, "timesteps_timed": args.timesteps,
-                 "cores": os.cpu_count(), "cpu": platform.processor() or platform.machine(),
+                 "cores": os.cpu_count(), "cpu": cpu_name(),
                  "ray": ray.__version__, "gymnasium": gymnasium.__version__, "rllib_timesteps_per_s": {}}
     print(f"{ENV_ID} on {args.scenario}, PPO with masks, 8 flights in all, torch 1 thread; {os.cpu_count()} cores")
     cases = list(CASES.items())[:1] if args.quick else list(CASES.items())

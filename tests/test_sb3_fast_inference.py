@@ -61,6 +61,10 @@ def test_every_committed_model_decides_the_same_in_numpy_as_in_torch_on_its_own_
                 break
     batch, masks = np.stack(seen), np.stack(masks_seen)
     assert len(batch) >= 40
+    if fast.vecnormalize is not None:  # the normalisation written out is VecNormalize's, to the bit
+        expected = fast.vecnormalize.normalize_obs(batch).astype(np.float32)
+        assert np.array_equal(fast._normalised(batch), expected)
+        assert np.array_equal(fast._normalised(batch[3]), expected[3])
     assert np.array_equal(fast.predict(batch, action_masks=masks)[0], slow.predict(batch, action_masks=masks)[0])
     # the batch answer is every row's own answer
     rows = np.stack([fast.predict(o, action_masks=m)[0] for o, m in zip(batch, masks)])

@@ -76,11 +76,15 @@ class MlpActor:
 
     _MASKED = np.float32(-1e8)
 
-    def __init__(self, layers: list, head: tuple[np.ndarray, np.ndarray], nvec: np.ndarray | None, start: int):
+    def __init__(self, layers: list, head: tuple[np.ndarray, np.ndarray], nvec: np.ndarray, discrete: bool,
+                 start: int):
         self.layers = layers  # [(W^T (in, out), b (out,), activation or None), ...]
         self.head = head
-        self.nvec = nvec  # None for Discrete
+        self.nvec = nvec  # the components' action counts; one component for Discrete
+        self.discrete = discrete
         self.start = int(start)
+        self.width = int(nvec.sum())  # logits (and mask entries) per observation
+        self._cuts = np.cumsum(nvec)[:-1]  # where one component's logits end and the next's begin
 
     @classmethod
     def of(cls, model) -> "MlpActor | None":
@@ -130,16 +134,17 @@ class MlpActor:
         head = (net.weight.detach().cpu().numpy().astype(np.float32).T.copy(),
                 net.bias.detach().cpu().numpy().astype(np.float32).copy())
         action_space = policy.action_space
-        if isinstance(action_space, spaces.Discrete):
-            nvec, start = None, int(action_space.start)
+        discrete = isinstance(action_space, spaces.Discrete)
+        if discrete:
+            nvec, start = np.array([int(action_space.n)]), int(action_space.start)
         elif isinstance(action_space, spaces.MultiDiscrete) and action_space.nvec.ndim == 1 \
                 and not np.any(getattr(action_space, "start", 0)):
             nvec, start = np.asarray(action_space.nvec, dtype=np.int64), 0
         else:
             return None
-        if head[0].shape[1] != (int(nvec.sum()) if nvec is not None else int(action_space.n)):
+        if head[0].shape[1] != int(nvec.sum()):
             return None
-        return cls([tuple(layer) for layer in layers], head, nvec, start)
+        return cls([tuple(layer) for layer in layers], head, nvec, discrete, start)
 
     def logits(self, obs: np.ndarray) -> np.ndarray:
         """(n, sum of the action counts) float32 logits of the (n, d) observations."""
@@ -158,17 +163,13 @@ class MlpActor:
         does, or with ``empty_allows_all`` its highest logit, as :class:`SB3Policy` reads a mask
         for a model that learned without masks."""
         logits = self.logits(obs)
-        if self.nvec is None:
-            if masks is not None:
-                masks = np.asarray(masks, dtype=bool).reshape(logits.shape)
-                if empty_allows_all:
-                    masks = masks | ~masks.any(axis=1, keepdims=True)
-                logits = np.where(masks, logits, self._MASKED)
-            return np.argmax(logits, axis=1) + self.start
-        cuts = np.cumsum(self.nvec)[:-1]
-        parts = np.split(logits, cuts, axis=1)
-        mparts = [None] * len(parts) if masks is None else \
-            np.split(np.asarray(masks, dtype=bool).reshape(logits.shape), cuts, axis=1)
+        if masks is not None:
+            masks = np.asarray(masks, dtype=bool).reshape(logits.shape)
+        if self.discrete:  # one component: no split (the decision's hot path)
+            parts, mparts = [logits], [masks]
+        else:
+            parts = np.split(logits, self._cuts, axis=1)
+            mparts = [None] * len(parts) if masks is None else np.split(masks, self._cuts, axis=1)
         out = []
         for part, m in zip(parts, mparts):
             if m is not None:
@@ -176,6 +177,8 @@ class MlpActor:
                     m = m | ~m.any(axis=1, keepdims=True)
                 part = np.where(m, part, self._MASKED)
             out.append(np.argmax(part, axis=1))
+        if self.discrete:
+            return out[0] + self.start
         return np.stack(out, axis=1)
 
 
@@ -275,7 +278,7 @@ class SB3Policy:
             masks = None
             if action_masks is not None:
                 masks = np.asarray(action_masks, dtype=bool)
-                width = self._actor.head[0].shape[1]
+                width = self._actor.width
                 if masks.size != batch.shape[0] * width:
                     raise ValueError(f"action_masks has shape {masks.shape}; {batch.shape[0]} observation(s) of this "
                                      f"model's action space {self.action_space} need {width} entries each")
